@@ -1,0 +1,7 @@
+"""``python -m combistab.scenarios`` runs the ``combistab`` command line."""
+
+import sys
+
+from ._cli import main
+
+sys.exit(main())

@@ -1,0 +1,198 @@
+"""Reading a vehicle file (``shared/vehicle-format.md``) into a validated :class:`Vehicle`.
+
+Checking happens in two stages, each listing every problem it finds at once:
+
+1. the schema: unknown, missing and wrongly typed keys; non-finite and non-physical values; the
+   chain's structure (rear hitch on the last unit, a unit without axles, an indeterminate unit
+   without ``static_load_N``, ...);
+2. once the schema is clean, the physics that needs its numbers: static balance of every unit
+   (:mod:`._static_loads`) and positive tyre stiffness and friction at the resulting loads
+   (:mod:`._wheels`).
+
+Either stage raises one :class:`InputFileError`; nothing is computed from a file that fails.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from combistab.engines import TYRE_MODELS
+from ._problems import MISSING, InputFileError, Problem
+from ._static_loads import solve_static_loads
+from ._table_reader import TableReader, read_toml_file
+from ._tyre_laws import STIFFNESS_LAWS, LinearFriction, law_keys
+from ._vehicle import Axle, TyreSpec, Unit, Vehicle
+from ._wheels import resolve_wheels
+
+
+def load_vehicle(path: str | Path) -> Vehicle:
+    """Read and validate a vehicle file.
+
+    Raises
+    ------
+    InputFileError
+        Listing every problem as ``file: key.path: value: rule``.
+    """
+    return vehicle_from_mapping(read_toml_file(path), source=str(path))
+
+
+def vehicle_from_mapping(data: Mapping[str, Any], *, source: str = "<vehicle>") -> Vehicle:
+    """Validate parsed TOML (a mapping as ``tomllib`` returns it) and build the vehicle."""
+    problems: list[Problem] = []
+    vehicle = _read_vehicle(TableReader(data, "", problems), source)
+    if problems or vehicle is None:
+        raise InputFileError(source, problems)
+    loads = solve_static_loads(vehicle, problems)
+    if loads is not None:
+        resolve_wheels(vehicle, loads, problems)
+    if problems:
+        raise InputFileError(source, problems)
+    return vehicle
+
+
+def _read_vehicle(doc: TableReader, source: str) -> Vehicle | None:
+    name = doc.string("name")
+    description = doc.string("description", optional=True, allow_empty=True)
+    tyre_table = doc.table("tyre")
+    tyre = _read_tyre(tyre_table) if tyre_table else None
+    unit_tables = doc.tables("units")
+    units: list[Unit | None] = []
+    if unit_tables is not None:
+        if not unit_tables:
+            doc.report("units", [], "at least one unit (the towing unit) is required")
+        for index, table in enumerate(unit_tables):
+            units.append(_read_unit(table, index, len(unit_tables)) if table else None)
+    doc.finish()
+    _check_unique_names(doc, units)
+    if name is None or tyre is None or unit_tables is None or not units or None in units:
+        return None
+    return Vehicle(name=name, description=description, tyre=tyre, units=tuple(units), source=source)
+
+
+def _read_tyre(table: TableReader) -> TyreSpec | None:
+    model = table.string("model", choices=TYRE_MODELS, what="tyre model")
+    stiffness = _read_stiffness_law(table.table("cornering_stiffness"))
+    friction = _read_law(table.table("friction"), LinearFriction)
+    table.finish()
+    if model is None or stiffness is None or friction is None:
+        return None
+    return TyreSpec(model=model, cornering_stiffness=stiffness, friction=friction)
+
+
+def _read_stiffness_law(table: TableReader | None) -> Any:
+    if table is None:
+        return None
+    law = table.string("law", choices=STIFFNESS_LAWS, what="cornering-stiffness law")
+    if law is None:
+        # Without a known law its keys are unknown too: report nothing more for this table.
+        return None
+    return _read_law(table, STIFFNESS_LAWS[law])
+
+
+def _read_law(table: TableReader | None, law_class: type) -> Any:
+    if table is None:
+        return None
+    values = {name: table.number(name, **bounds) for name, bounds in law_keys(law_class)}
+    table.finish()
+    if None in values.values():
+        return None
+    return law_class(**values)
+
+
+def _read_unit(table: TableReader, index: int, count: int) -> Unit | None:
+    towing = index == 0
+    name = table.string("name")
+    mass = table.number("mass_kg", above=0.0)
+    inertia = table.number("yaw_inertia_kg_m2", above=0.0)
+    if towing:
+        cm_x = table.number("cm_x_m", equal_to=0.0, why="the towing unit's origin is its mass centre")
+        table.forbid("front_hitch_carries_load", "the towing unit has no front hitch; remove the key")
+        carries_load: bool | None = None
+    else:
+        cm_x = table.number("cm_x_m")
+        carries_load = table.boolean("front_hitch_carries_load")
+    if index == count - 1:
+        table.forbid("rear_hitch_x_m", "the last unit tows nothing; remove the key")
+        rear_hitch = None
+    else:
+        rear_hitch = table.number("rear_hitch_x_m", optional=True)
+        if not table.has("rear_hitch_x_m"):
+            table.report("rear_hitch_x_m", MISSING, f"required key is missing: units[{index + 1}] is coupled here")
+    axle_tables = table.tables("axles")
+    axles: list[Axle | None] = []
+    if axle_tables is not None:
+        if not axle_tables:
+            table.report("axles", [], "every unit needs at least one axle")
+        axles = [_read_axle(a) if a else None for a in axle_tables]
+    table.finish()
+    if axle_tables and (towing or carries_load is not None):
+        _check_load_keys(table, axle_tables, support_count=len(axle_tables) + bool(carries_load))
+    fields = (name, mass, inertia, cm_x, axle_tables)
+    if None in fields or not axles or None in axles or (not towing and carries_load is None):
+        return None
+    if index != count - 1 and rear_hitch is None:
+        return None
+    return Unit(
+        name=name,
+        mass_kg=mass,
+        yaw_inertia_kg_m2=inertia,
+        cm_x_m=cm_x,
+        axles=tuple(axles),
+        rear_hitch_x_m=rear_hitch,
+        front_hitch_carries_load=carries_load,
+    )
+
+
+def _read_axle(table: TableReader) -> Axle | None:
+    x = table.number("x_m")
+    track = table.number("track_m", above=0.0)
+    tyres = table.integer("tyres")
+    if tyres is not None and (tyres <= 0 or tyres % 2):
+        table.report("tyres", tyres, "must be a positive even number (two lumped wheels of tyres/2 each)")
+        tyres = None
+    load = table.number("static_load_N", optional=True, above=0.0)
+    tyre_table = table.table("tyre", optional=True)
+    tyre = _read_tyre(tyre_table) if tyre_table else None
+    table.finish()
+    if None in (x, track, tyres) or (tyre_table is not None and tyre is None):
+        return None
+    if table.has("static_load_N") and load is None:
+        return None
+    return Axle(x_m=x, track_m=track, tyres=tyres, static_load_N=load, tyre=tyre)
+
+
+def _check_load_keys(unit: TableReader, axles: list[TableReader | None], *, support_count: int) -> None:
+    """static_load_N on every axle of an indeterminate unit, and on no axle of a determinate one."""
+    for axle in axles:
+        if axle is None:
+            continue
+        given = axle.has("static_load_N")
+        if support_count >= 3 and not given:
+            axle.report(
+                "static_load_N",
+                MISSING,
+                f"required: {unit.path} has {support_count} supports, so its loads are statically "
+                "indeterminate and every axle must give its load",
+            )
+        elif support_count < 3 and given:
+            axle.report(
+                "static_load_N",
+                axle.raw("static_load_N"),
+                f"only for a unit with three or more supports; {unit.path} has {support_count} "
+                "and its loads follow from balance",
+            )
+
+
+def _check_unique_names(doc: TableReader, units: list[Unit | None]) -> None:
+    seen: dict[str, int] = {}
+    for index, unit in enumerate(units):
+        if unit is None:
+            continue
+        if unit.name in seen:
+            doc.report(
+                f"units[{index}].name", unit.name, f"unit names must be unique (units[{seen[unit.name]}] has it too)"
+            )
+        else:
+            seen[unit.name] = index

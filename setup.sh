@@ -1,0 +1,94 @@
+#!/usr/bin/env bash
+# Set up combistab on this machine and run one of its jobs.
+#
+#   ./setup.sh run         set up, then run the main job on the bundled default vehicle
+#   ./setup.sh test        set up, then run the default (fast) test suite   [CI runs this]
+#   ./setup.sh test-slow   set up, then run the tests marked slow
+#   ./setup.sh install     set up only
+#
+# "Set up" is idempotent: Debian packages the project needs are installed when missing (as root,
+# or through sudo), a virtual environment is created in .venv (override with COMBISTAB_VENV), and
+# the project is installed into it in editable mode with its test extras whenever pyproject.toml
+# changed since the last install. Extra arguments after test/test-slow go to pytest.
+set -euo pipefail
+
+cd "$(dirname "${BASH_SOURCE[0]}")"
+VENV="${COMBISTAB_VENV:-.venv}"
+PYTHON="${PYTHON:-python3}"
+# auto-07p (continuation) links its models with gfortran even for C sources.
+DEBIAN_PACKAGES=(auto-07p gfortran)
+
+say() { printf 'setup: %s\n' "$*" >&2; }
+
+check_python() {
+  if ! "$PYTHON" -c 'import sys; sys.exit(sys.version_info < (3, 11))' 2>/dev/null; then
+    say "combistab needs Python >= 3.11; '$PYTHON' is $("$PYTHON" --version 2>&1 || echo missing)."
+    say "Set PYTHON=/path/to/python3.11 and run again."
+    exit 1
+  fi
+}
+
+install_debian_packages() {
+  local missing=() package
+  for package in "${DEBIAN_PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q "ok installed" || missing+=("$package")
+  done
+  [ ${#missing[@]} -eq 0 ] && return 0
+  local sudo=()
+  if [ "$(id -u)" -ne 0 ]; then
+    if command -v sudo >/dev/null 2>&1; then
+      sudo=(sudo)
+    else
+      say "missing Debian packages: ${missing[*]}; install them as root:"
+      say "  apt-get update && apt-get install -y --no-install-recommends ${missing[*]}"
+      exit 1
+    fi
+  fi
+  say "installing Debian packages: ${missing[*]}"
+  "${sudo[@]}" apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive "${sudo[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+}
+
+install_python_environment() {
+  [ -x "$VENV/bin/python" ] || { say "creating virtual environment $VENV"; "$PYTHON" -m venv "$VENV"; }
+  local stamp="$VENV/.combistab-installed" want
+  want="$(sha256sum pyproject.toml | cut -d' ' -f1) $("$VENV/bin/python" --version 2>&1)"
+  if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+    say "installing combistab and its dependencies into $VENV"
+    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -e ".[test]"
+    printf '%s' "$want" >"$stamp"
+  fi
+}
+
+main_job() {
+  local cli="$VENV/bin/combistab" vehicle=scenarios/vehicles/tractor_semitrailer.toml
+  echo "== combistab validate scenarios/vehicles/*.toml"
+  "$cli" validate scenarios/vehicles/*.toml
+  echo
+  echo "== combistab loads $vehicle"
+  "$cli" loads "$vehicle"
+}
+
+job="${1:-run}"
+shift || true
+case "$job" in
+  run|test|test-slow|install) ;;
+  *) say "unknown job '$job'; valid jobs: run, test, test-slow, install"; exit 2 ;;
+esac
+
+check_python
+install_debian_packages
+install_python_environment
+
+case "$job" in
+  run) main_job ;;
+  test) exec "$VENV/bin/python" -m pytest "$@" ;;
+  test-slow)
+    status=0
+    "$VENV/bin/python" -m pytest -m slow "$@" || status=$?
+    # pytest exits 5 when no test is selected: not a failure while no test is marked slow.
+    [ "$status" -eq 5 ] && { say "no tests are marked slow yet"; status=0; }
+    exit "$status"
+    ;;
+  install) say "ready: $VENV/bin/combistab" ;;
+esac

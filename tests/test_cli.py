@@ -1,0 +1,88 @@
+"""The CLI contract: exit codes, the loads JSON shape, no tracebacks for bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from combistab.scenarios import bundled_vehicle, load_vehicle, lumped_wheels, static_loads
+from combistab.scenarios import _cli
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "combistab.scenarios", *args], capture_output=True, text=True)
+
+
+def test_loads_json_shape_and_values():
+    path = bundled_vehicle("a_double")
+    run = run_cli("loads", str(path), "--json")
+    assert run.returncode == 0, run.stderr
+    document = json.loads(run.stdout)
+    vehicle = load_vehicle(path)
+    loads = static_loads(vehicle)
+    wheels = {(w.unit_index, w.axle_index): w for w in lumped_wheels(vehicle)}
+    assert document["vehicle"] == "a-double"
+    assert [u["name"] for u in document["units"]] == ["tractor", "semitrailer1", "dolly", "semitrailer2"]
+    assert [u["front_hitch_load_N"] for u in document["units"]] == [u.front_hitch_load_N for u in loads.units]
+    for i, unit in enumerate(document["units"]):
+        for j, axle in enumerate(unit["axles"]):
+            assert set(axle) >= {
+                "x_m", "axle_load_N", "tyre_load_N", "tyre_cornering_stiffness_N_per_rad",
+                "wheel_cornering_stiffness_N_per_rad", "mu", "K",
+            }
+            wheel = wheels[i, j]
+            assert axle["axle_load_N"] == loads.units[i].axle_loads_N[j]
+            assert axle["tyre_load_N"] == wheel.tyre_load_N
+            assert axle["wheel_cornering_stiffness_N_per_rad"] == wheel.cornering_stiffness_N_per_rad
+            assert axle["tyre_cornering_stiffness_N_per_rad"] * (axle["tyres"] // 2) == pytest.approx(
+                axle["wheel_cornering_stiffness_N_per_rad"], rel=1e-15
+            )
+            assert (axle["mu"], axle["K"]) == (wheel.mu, wheel.K)
+
+
+def test_loads_table_lists_every_axle():
+    run = run_cli("loads", str(bundled_vehicle()))
+    assert run.returncode == 0, run.stderr
+    lines = run.stdout.splitlines()
+    assert lines[0].startswith("tractor-semitrailer: total weight 323.62 kN")
+    assert lines[1].split()[:3] == ["unit", "hitch", "kN"]
+    body = lines[3:]
+    assert [line.split()[0] for line in body] == ["tractor", "-2.395", "semitrailer"]
+
+
+def test_invalid_input_exits_2_without_traceback(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\n')
+    run = run_cli("loads", str(bad))
+    assert run.returncode == 2
+    assert "Traceback" not in run.stderr
+    assert run.stderr.splitlines() == [
+        f"{bad}: tyre: (missing): required key is missing",
+        f"{bad}: units: (missing): required key is missing",
+    ]
+
+
+def test_bad_arguments_exit_2():
+    run = run_cli("loads")
+    assert run.returncode == 2
+    assert "the following arguments are required: FILE" in run.stderr
+
+
+def test_internal_error_exits_1_with_traceback(monkeypatch, capsys):
+    def broken(vehicle):
+        raise RuntimeError("simulated bug")
+
+    monkeypatch.setattr(_cli, "loads_document", broken)
+    assert _cli.main(["loads", str(bundled_vehicle())]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("combistab: internal error")
+    assert "RuntimeError: simulated bug" in err
+
+
+def test_vehicles_lists_bundled_paths():
+    run = run_cli("vehicles")
+    assert run.returncode == 0
+    assert run.stdout.splitlines()[1] == f"tractor_semitrailer\t{bundled_vehicle()}"
