@@ -36,9 +36,7 @@ def _shape_series_coefficients(order: int) -> tuple[Fraction, ...]:
     Returns ``(g_1, g_3, ..., g_n)`` for the odd powers through ``order``: from
     ``2x/(1+x^2) = sum 2 (-1)^k x^(2k+1)`` and ``2 atan x = sum 2 (-1)^k x^(2k+1) / (2k+1)``.
     """
-    return tuple(
-        Fraction(2 * (-1) ** k) * (1 + Fraction(1, 2 * k + 1)) for k in range((order + 1) // 2)
-    )
+    return tuple(Fraction(2 * (-1) ** k) * (1 + Fraction(1, 2 * k + 1)) for k in range((order + 1) // 2))
 
 
 @dataclass(frozen=True)
@@ -53,9 +51,7 @@ class SchallamachTurner:
         m = math_for(load_N, cornering_stiffness_N_per_rad, mu)
         return m.pi * cornering_stiffness_N_per_rad / (4 * mu * load_N)
 
-    def lateral_force(
-        self, tan_slip: Any, load_N: Any, cornering_stiffness_N_per_rad: Any, mu: Any
-    ) -> Any:
+    def lateral_force(self, tan_slip: Any, load_N: Any, cornering_stiffness_N_per_rad: Any, mu: Any) -> Any:
         """Lateral force S [N] of one lumped wheel; see :class:`~combistab.engines.TyreModel`.
 
         Parameters

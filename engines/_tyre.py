@@ -57,6 +57,4 @@ def tyre_model(name: str) -> TyreModel:
     try:
         return TYRE_MODELS[name]
     except KeyError:
-        raise ValueError(
-            f"Invalid tyre model {name!r}. Valid names: {sorted(TYRE_MODELS)}"
-        ) from None
+        raise ValueError(f"Invalid tyre model {name!r}. Valid names: {sorted(TYRE_MODELS)}") from None

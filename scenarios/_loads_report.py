@@ -26,9 +26,9 @@ def loads_document(vehicle: Vehicle) -> dict[str, Any]:
     loads = static_loads(vehicle)
     wheels = {(w.unit_index, w.axle_index): w for w in lumped_wheels(vehicle, loads) if w.side == LEFT}
     units = []
-    for i, (unit, unit_loads) in enumerate(zip(vehicle.units, loads.units)):
+    for i, (unit, unit_loads) in enumerate(zip(vehicle.units, loads.units, strict=True)):
         axles = []
-        for j, (axle, axle_load) in enumerate(zip(unit.axles, unit_loads.axle_loads_N)):
+        for j, (axle, axle_load) in enumerate(zip(unit.axles, unit_loads.axle_loads_N, strict=True)):
             wheel = wheels[i, j]
             axles.append(
                 {
@@ -80,6 +80,7 @@ def loads_table(document: dict[str, Any]) -> str:
                 f"{axle['x_m']:>9.3f}{axle['tyres']:>6d}{axle['axle_load_N'] / 1e3:>9.2f}"
                 f"{axle['wheel_load_N'] / 1e3:>9.2f}{axle['tyre_load_N'] / 1e3:>9.2f}"
                 f"{axle['tyre_cornering_stiffness_N_per_rad'] / 1e3:>10.2f}"
-                f"{axle['wheel_cornering_stiffness_N_per_rad'] / 1e3:>10.2f}{axle['mu']:>7.3f}{axle['K']:>7.3f}"
+                f"{axle['wheel_cornering_stiffness_N_per_rad'] / 1e3:>10.2f}"
+                f"{axle['mu']:>7.3f}{axle['K']:>7.3f}"
             )
     return "\n".join(lines)

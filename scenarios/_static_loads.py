@@ -134,7 +134,7 @@ def _solve_unit(
     else:
         loads = _given_loads(path, unit, applied, moment, xs, problems)
 
-    for key, load in zip(keys, loads):
+    for key, load in zip(keys, loads, strict=True):
         if not load > 0.0:
             problems.append(
                 Problem(key, f"{load:.6g} N", "computed static load must be > 0, or the unit would tip")
@@ -151,7 +151,7 @@ def _given_loads(
 ) -> list[float]:
     """Support loads of an indeterminate unit from its axles' static_load_N, checked for balance."""
     given = [axle.static_load_N for axle in unit.axles]
-    axle_moment = sum(q * axle.x_m for q, axle in zip(given, unit.axles))
+    axle_moment = sum(q * axle.x_m for q, axle in zip(given, unit.axles, strict=True))
     span = max(xs) - min(xs)
     force_limit = INDETERMINATE_BALANCE_TOLERANCE * applied
     moment_limit = INDETERMINATE_BALANCE_TOLERANCE * applied * span

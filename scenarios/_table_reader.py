@@ -30,9 +30,18 @@ def read_toml_file(path: str | Path) -> dict[str, Any]:
             return tomllib.load(stream)
     except OSError as error:
         reason = error.strerror or str(error)
-        raise InputFileError(source, [Problem(DOCUMENT, "(unreadable)", f"cannot read the file: {reason}")]) from None
+        raise InputFileError(
+            source, [Problem(DOCUMENT, "(unreadable)", f"cannot read the file: {reason}")]
+        ) from None
     except UnicodeDecodeError as error:
-        raise InputFileError(source, [Problem(DOCUMENT, "(not UTF-8)", f"cannot decode the file: {error.reason} at byte {error.start}")]) from None
+        raise InputFileError(
+            source,
+            [
+                Problem(
+                    DOCUMENT, "(not UTF-8)", f"cannot decode the file: {error.reason} at byte {error.start}"
+                )
+            ],
+        ) from None
     except tomllib.TOMLDecodeError as error:
         raise InputFileError(source, [Problem(DOCUMENT, "(not TOML)", f"invalid TOML: {error}")]) from None
 
@@ -192,7 +201,9 @@ class TableReader:
                 readers.append(TableReader(element, element_path, self._problems))
             else:
                 self._problems.append(
-                    Problem(element_path, format_value(element), f"must be a table, not {toml_type_name(element)}")
+                    Problem(
+                        element_path, format_value(element), f"must be a table, not {toml_type_name(element)}"
+                    )
                 )
                 readers.append(None)
         return readers

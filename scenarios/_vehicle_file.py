@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from combistab.engines import TYRE_MODELS
+
 from ._problems import MISSING, InputFileError, Problem
 from ._static_loads import solve_static_loads
 from ._table_reader import TableReader, read_toml_file
@@ -119,7 +120,9 @@ def _read_unit(table: TableReader, index: int, count: int) -> Unit | None:
     else:
         rear_hitch = table.number("rear_hitch_x_m", optional=True)
         if not table.has("rear_hitch_x_m"):
-            table.report("rear_hitch_x_m", MISSING, f"required key is missing: units[{index + 1}] is coupled here")
+            table.report(
+                "rear_hitch_x_m", MISSING, f"required key is missing: units[{index + 1}] is coupled here"
+            )
     axle_tables = table.tables("axles")
     axles: list[Axle | None] = []
     if axle_tables is not None:
@@ -192,7 +195,9 @@ def _check_unique_names(doc: TableReader, units: list[Unit | None]) -> None:
             continue
         if unit.name in seen:
             doc.report(
-                f"units[{index}].name", unit.name, f"unit names must be unique (units[{seen[unit.name]}] has it too)"
+                f"units[{index}].name",
+                unit.name,
+                f"unit names must be unique (units[{seen[unit.name]}] has it too)",
             )
         else:
             seen[unit.name] = index

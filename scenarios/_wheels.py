@@ -53,8 +53,8 @@ def lumped_wheels(vehicle: Vehicle, loads: StaticLoads | None = None) -> tuple[W
 def resolve_wheels(vehicle: Vehicle, loads: StaticLoads, problems: list[Problem]) -> tuple[Wheel, ...] | None:
     """Like :func:`lumped_wheels`, appending a problem for every non-positive stiffness or mu."""
     wheels: list[Wheel] = []
-    for i, (unit, unit_loads) in enumerate(zip(vehicle.units, loads.units)):
-        for j, (axle, axle_load) in enumerate(zip(unit.axles, unit_loads.axle_loads_N)):
+    for i, (unit, unit_loads) in enumerate(zip(vehicle.units, loads.units, strict=True)):
+        for j, (axle, axle_load) in enumerate(zip(unit.axles, unit_loads.axle_loads_N, strict=True)):
             tyre = vehicle.axle_tyre(i, j)
             source = f"units[{i}].axles[{j}].tyre" if axle.tyre else "tyre"
             n = axle.tyres_per_wheel
@@ -65,11 +65,20 @@ def resolve_wheels(vehicle: Vehicle, loads: StaticLoads, problems: list[Problem]
             key = f"units[{i}].axles[{j}]"
             if not c > 0.0:
                 problems.append(
-                    Problem(key, f"Fz = {fz:.6g} N", f"per-tyre cornering stiffness from {source}.cornering_stiffness is {c:.6g} N/rad; must be > 0")
+                    Problem(
+                        key,
+                        f"Fz = {fz:.6g} N",
+                        f"per-tyre cornering stiffness from {source}.cornering_stiffness is {c:.6g} N/rad; "
+                        "must be > 0",
+                    )
                 )
             if not mu > 0.0:
                 problems.append(
-                    Problem(key, f"Fz = {fz:.6g} N", f"per-tyre friction from {source}.friction is {mu:.6g}; must be > 0")
+                    Problem(
+                        key,
+                        f"Fz = {fz:.6g} N",
+                        f"per-tyre friction from {source}.friction is {mu:.6g}; must be > 0",
+                    )
                 )
             for side in (LEFT, RIGHT):
                 wheels.append(

@@ -6,7 +6,6 @@ import re
 from pathlib import Path
 
 import pytest
-
 from combistab.scenarios import (
     DEFAULT_VEHICLE,
     SineAtanStiffness,
@@ -23,7 +22,9 @@ def test_bundled_files_are_listed_and_valid():
     assert DEFAULT_VEHICLE == "tractor_semitrailer"
     for path in bundled_vehicles().values():
         load_vehicle(path)
-    with pytest.raises(ValueError, match=r"Invalid bundled vehicle 'x'\. Valid names: \['a_double', 'tractor_semitrailer'\]"):
+    with pytest.raises(
+        ValueError, match=r"Invalid bundled vehicle 'x'\. Valid names: \['a_double', 'tractor_semitrailer'\]"
+    ):
         bundled_vehicle("x")
 
 

@@ -7,13 +7,13 @@ import subprocess
 import sys
 
 import pytest
-
-from combistab.scenarios import bundled_vehicle, load_vehicle, lumped_wheels, static_loads
-from combistab.scenarios import _cli
+from combistab.scenarios import _cli, bundled_vehicle, load_vehicle, lumped_wheels, static_loads
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "combistab.scenarios", *args], capture_output=True, text=True)
+    return subprocess.run(
+        [sys.executable, "-m", "combistab.scenarios", *args], capture_output=True, text=True
+    )
 
 
 def test_loads_json_shape_and_values():
@@ -30,8 +30,13 @@ def test_loads_json_shape_and_values():
     for i, unit in enumerate(document["units"]):
         for j, axle in enumerate(unit["axles"]):
             assert set(axle) >= {
-                "x_m", "axle_load_N", "tyre_load_N", "tyre_cornering_stiffness_N_per_rad",
-                "wheel_cornering_stiffness_N_per_rad", "mu", "K",
+                "x_m",
+                "axle_load_N",
+                "tyre_load_N",
+                "tyre_cornering_stiffness_N_per_rad",
+                "wheel_cornering_stiffness_N_per_rad",
+                "mu",
+                "K",
             }
             wheel = wheels[i, j]
             assert axle["axle_load_N"] == loads.units[i].axle_loads_N[j]

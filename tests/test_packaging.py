@@ -43,7 +43,9 @@ def _fresh_venv(path: Path) -> Path:
     python = path / "bin" / "python"
     site = subprocess.run(
         [str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-        check=True, capture_output=True, text=True,
+        check=True,
+        capture_output=True,
+        text=True,
     ).stdout.strip()
     # Dependencies come from this environment: a plain path line is appended after the venv's
     # own site-packages, and .pth files in it (such as this checkout's editable finder) are not run.
@@ -62,7 +64,16 @@ def test_install_into_fresh_venv_and_run_from_elsewhere(editable, tmp_path):
     python = _fresh_venv(tmp_path / "venv")
     outside = tmp_path / "elsewhere"
     outside.mkdir()
-    install = [str(python), "-m", "pip", "install", "--no-deps", "--quiet", *(["-e"] if editable else []), str(source)]
+    install = [
+        str(python),
+        "-m",
+        "pip",
+        "install",
+        "--no-deps",
+        "--quiet",
+        *(["-e"] if editable else []),
+        str(source),
+    ]
     done = subprocess.run(install, capture_output=True, text=True, cwd=outside)
     assert done.returncode == 0, done.stderr
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import pytest
-
 from combistab.scenarios import (
     STANDARD_GRAVITY_M_PER_S2 as G,
 )
@@ -44,8 +43,8 @@ def vehicle(*units):
 
 def assert_every_unit_balances(v, loads):
     """Independent check: vertical force and pitch moment residuals of every unit vanish."""
-    for i, (u, ul) in enumerate(zip(v.units, loads.units)):
-        supports = list(zip([a.x_m for a in u.axles], ul.axle_loads_N))
+    for i, (u, ul) in enumerate(zip(v.units, loads.units, strict=True)):
+        supports = list(zip([a.x_m for a in u.axles], ul.axle_loads_N, strict=True))
         if u.front_hitch_carries_load:
             supports.append((0.0, ul.front_hitch_load_N))
         weight = u.mass_kg * G
@@ -132,7 +131,9 @@ def test_single_axle_dolly_balance_limit_is_one_millimetre():
     # Moving the dolly's mass centre by d moves the resultant by d * W / (W + fifth-wheel load).
     shift_per_cm = dolly_weight / (dolly_weight + fifth_wheel)
     static_loads(_with_single_axle_dolly(-3.8 + 0.9e-3 / shift_per_cm))  # 0.9 mm: accepted
-    with pytest.raises(InputFileError, match=r"units\[2\]\.axles\[0\]\.x_m: -3\.8: units\[2\] rests on this one axle"):
+    with pytest.raises(
+        InputFileError, match=r"units\[2\]\.axles\[0\]\.x_m: -3\.8: units\[2\] rests on this one axle"
+    ):
         _with_single_axle_dolly(-3.8 + 1.1e-3 / shift_per_cm)  # 1.1 mm: rejected
 
 
@@ -177,12 +178,20 @@ def test_indeterminate_balance_limit_is_one_per_mille():
         loads = [0.25 * w, 0.25 * w, 0.25 * w * factor]
         return vehicle(
             unit("tractor", 8000.0, 0.0, [axle(1.2, 2), axle(-2.5, 8)], rear=-2.2),
-            unit("semi", 30000.0, -6.0, [axle(x, 4, static_load_N=q) for x, q in zip((-7.0, -8.0, -9.0), loads)], carries=True),
+            unit(
+                "semi",
+                30000.0,
+                -6.0,
+                [axle(x, 4, static_load_N=q) for x, q in zip((-7.0, -8.0, -9.0), loads, strict=True)],
+                carries=True,
+            ),
         )
 
     # Extra load e on the axle at -9 m leaves a moment residual 9 e against a limit of
     # 1e-3 * W * 9 m (span 0 .. -9 m) once the kingpin takes -e: e = 0.25 W (f - 1) <= 1e-3 W
     # means f <= 1.004.
     with_last_axle_load(1.0039)
-    with pytest.raises(InputFileError, match=r"do not balance units\[1\] within 0\.1 %: pitch moment residual"):
+    with pytest.raises(
+        InputFileError, match=r"do not balance units\[1\] within 0\.1 %: pitch moment residual"
+    ):
         with_last_axle_load(1.0041)

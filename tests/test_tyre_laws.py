@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import pytest
-
 from combistab.scenarios import (
     STIFFNESS_LAWS,
     ConstantStiffness,

@@ -7,13 +7,13 @@ combistab.engines._schallamach_turner), SymPy's own series/limit/diff of the sym
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import mpmath
 import numpy as np
 import pytest
 import sympy as sp
-
 from combistab.engines import TYRE_MODELS, SchallamachTurner, TyreModel, tyre_model
 
 MODEL = SchallamachTurner()
@@ -35,7 +35,9 @@ def eqn1(tan_alpha: float, load: float, stiffness: float, mu: float) -> mpmath.m
 def test_registry_selects_by_name_and_lists_valid_names():
     assert tyre_model("schallamach-turner") is TYRE_MODELS["schallamach-turner"]
     assert isinstance(tyre_model("schallamach-turner"), TyreModel)
-    with pytest.raises(ValueError, match=r"Invalid tyre model 'magic'\. Valid names: \['schallamach-turner'\]"):
+    with pytest.raises(
+        ValueError, match=r"Invalid tyre model 'magic'\. Valid names: \['schallamach-turner'\]"
+    ):
         tyre_model("magic")
 
 
@@ -100,8 +102,10 @@ def test_series_numeric_converges_inside_radius():
     # degree n is O((K t)^(n+2)), so at K t = 0.1 each two more degrees gain ~ 2 digits.
     t = 0.1 / K
     exact = MODEL.lateral_force(t, Q, C, MU)
-    errors = [abs(MODEL.lateral_force_series(t, Q, C, MU, order=n) - exact) / abs(exact) for n in (1, 3, 5, 7)]
-    assert all(b < a * 0.02 for a, b in zip(errors, errors[1:]))
+    errors = [
+        abs(MODEL.lateral_force_series(t, Q, C, MU, order=n) - exact) / abs(exact) for n in (1, 3, 5, 7)
+    ]
+    assert all(b < a * 0.02 for a, b in itertools.pairwise(errors))
 
 
 def test_saturates_at_mu_q_and_is_monotone():
@@ -125,9 +129,9 @@ def test_symbolic_numpy_and_float_forms_agree(rng):
         ]
     )
     vectorised = MODEL.lateral_force(*samples.T)
-    for row, array_value in zip(samples, vectorised):
+    for row, array_value in zip(samples, vectorised, strict=True):
         float_value = MODEL.lateral_force(*(float(v) for v in row))
-        symbolic_value = float(symbolic.evalf(30, subs=dict(zip((t, q, c, mu), row))))
+        symbolic_value = float(symbolic.evalf(30, subs=dict(zip((t, q, c, mu), row, strict=True))))
         # 1e-12 relative: float and array paths differ only in libm vs NumPy rounding, and the
         # symbolic value is evaluated to 30 digits, so all three must agree to ~1e-15.
         assert float_value == pytest.approx(symbolic_value, rel=1e-12)

@@ -10,7 +10,6 @@ import subprocess
 import sys
 
 import pytest
-
 from combistab.scenarios import InputFileError, load_vehicle
 
 G = 9.80665  # standard gravity, the value combistab uses for static loads
@@ -135,7 +134,9 @@ CASES: dict[str, tuple[list[tuple[str, str]], list[str]]] = {
     ),
     "unknown stiffness law": (
         [('law = "sine-atan"', 'law = "cubic"')],
-        ['tyre.cornering_stiffness.law: "cubic": unknown cornering-stiffness law; valid: constant, quadratic, sine-atan'],
+        [
+            'tyre.cornering_stiffness.law: "cubic": unknown cornering-stiffness law; valid: constant, quadratic, sine-atan'
+        ],
     ),
     "stiffness key of another law": (
         [("a4_N = 50000.0", "c2_per_N_rad = 1.0")],
@@ -169,7 +170,12 @@ CASES: dict[str, tuple[list[tuple[str, str]], list[str]]] = {
         ['units[1].name: "tractor": unit names must be unique (units[0] has it too)'],
     ),
     "indeterminate unit without loads": (
-        [(TRAILER_AXLES, "axles = [ { x_m = -7.2, track_m = 2.4, tyres = 4 }, { x_m = -8.2, track_m = 2.4, tyres = 4 } ]")],
+        [
+            (
+                TRAILER_AXLES,
+                "axles = [ { x_m = -7.2, track_m = 2.4, tyres = 4 }, { x_m = -8.2, track_m = 2.4, tyres = 4 } ]",
+            )
+        ],
         [
             f"units[1].axles[{j}].static_load_N: (missing): required: units[1] has 3 supports, so its loads "
             "are statically indeterminate and every axle must give its load"
@@ -198,7 +204,9 @@ CASES: dict[str, tuple[list[tuple[str, str]], list[str]]] = {
     ),
     "a unit that tips": (
         [("cm_x_m = -6.596", "cm_x_m = 1.0")],
-        [f"units[1].axles[0]: {TIP_AXLE_LOAD:.6g} N: computed static load must be > 0, or the unit would tip"],
+        [
+            f"units[1].axles[0]: {TIP_AXLE_LOAD:.6g} N: computed static load must be > 0, or the unit would tip"
+        ],
     ),
     "single axle off balance": (
         [("front_hitch_carries_load = true", "front_hitch_carries_load = false")],
@@ -210,12 +218,22 @@ CASES: dict[str, tuple[list[tuple[str, str]], list[str]]] = {
     "two supports at one place": (
         [
             ("front_hitch_carries_load = true", "front_hitch_carries_load = false"),
-            (TRAILER_AXLES, "axles = [ { x_m = -7.7, track_m = 2.4, tyres = 4 }, { x_m = -7.7, track_m = 2.4, tyres = 4 } ]"),
+            (
+                TRAILER_AXLES,
+                "axles = [ { x_m = -7.7, track_m = 2.4, tyres = 4 }, { x_m = -7.7, track_m = 2.4, tyres = 4 } ]",
+            ),
         ],
-        ["units[1].axles[1].x_m: -7.7: units[1]'s two supports are at the same x, so their loads are indeterminate"],
+        [
+            "units[1].axles[1].x_m: -7.7: units[1]'s two supports are at the same x, so their loads are indeterminate"
+        ],
     ),
     "friction not positive at the load (axle override)": (
-        [("tyres = 8 }", f"tyres = 8, tyre = {{ {OVERRIDE}, friction = {{ mu0 = 0.1, mu1_per_N = 1.0e-5 }} }} }}")],
+        [
+            (
+                "tyres = 8 }",
+                f"tyres = 8, tyre = {{ {OVERRIDE}, friction = {{ mu0 = 0.1, mu1_per_N = 1.0e-5 }} }} }}",
+            )
+        ],
         [
             f"units[1].axles[0]: Fz = {TRAILER_TYRE_FZ:.6g} N: per-tyre friction from "
             f"units[1].axles[0].tyre.friction is {0.1 - 1e-5 * TRAILER_TYRE_FZ:.6g}; must be > 0"
@@ -311,12 +329,16 @@ def test_unit_that_is_not_a_table(write_toml):
 def test_not_toml(write_toml):
     path = write_toml('name = "x"\nmass_kg = \n')
     (line,) = problem_lines(path)
-    assert line.startswith(f"{path}: (document): (not TOML): invalid TOML: Invalid value (at line 2, column 11)")
+    assert line.startswith(
+        f"{path}: (document): (not TOML): invalid TOML: Invalid value (at line 2, column 11)"
+    )
 
 
 def test_missing_file(tmp_path):
     path = tmp_path / "nowhere.toml"
-    assert problem_lines(path) == [f"{path}: (document): (unreadable): cannot read the file: No such file or directory"]
+    assert problem_lines(path) == [
+        f"{path}: (document): (unreadable): cannot read the file: No such file or directory"
+    ]
 
 
 def test_cli_validate_reports_every_file_and_exits_2(write_toml):
