@@ -1,5 +1,23 @@
 """Symbolic Kane equations of combination vehicles and their truncated 3rd/5th-order form.
 
-Empty until the derive/ issue lands; the tyre law it will expand is
-:class:`combistab.engines.SchallamachTurner`.
+Pipeline: a vehicle file -> :func:`vehicle_model` (an AUTOSIM-like :class:`MultibodyModel`) ->
+:func:`form_kane_equations` (SymPy's Kane's method) -> :func:`truncate` (eqn (2) built in
+truncated-series arithmetic, constants folded into generated p_i) -> generated code
+(:func:`derive`, cached on disk).
 """
+
+from ._derivation import Derivation as Derivation
+from ._derivation import DerivationStats as DerivationStats
+from ._derivation import default_cache_dir as default_cache_dir
+from ._derivation import derive as derive
+from ._derivation import derive_model as derive_model
+from ._derivation import vehicle_parameter_vector as vehicle_parameter_vector
+from ._kane import KaneEquations as KaneEquations
+from ._kane import form_kane_equations as form_kane_equations
+from ._model import MultibodyModel as MultibodyModel
+from ._truncation import SymmetryError as SymmetryError
+from ._truncation import TruncatedEquations as TruncatedEquations
+from ._truncation import truncate as truncate
+from ._vehicle_model import SPEED as SPEED
+from ._vehicle_model import parameter_values as parameter_values
+from ._vehicle_model import vehicle_model as vehicle_model

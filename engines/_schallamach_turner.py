@@ -70,6 +70,33 @@ class SchallamachTurner:
         theta = m.atan(k * tan_slip)
         return -(mu * load_N / m.pi) * (m.sin(2 * theta) + 2 * theta)
 
+    def series_coefficients(
+        self, load_N: Any, cornering_stiffness_N_per_rad: Any, mu: Any, *, order: int
+    ) -> tuple[Any, ...]:
+        """Coefficients (s_1, s_3, ..., s_n) of the odd Taylor series S = sum s_j tan(alpha)^j.
+
+        ``s_(2i+1) = -(mu Q / pi) g_(2i+1) K^(2i+1)`` with g the exact rationals of
+        ``sin(2 atan x) + 2 atan x``: s_1 = -C, s_3 = (2/3) C K^2, s_5 = -(3/5) C K^4. Exact
+        (SymPy rationals) for SymPy arguments, floats otherwise.
+        """
+        _check_order(order)
+        m = math_for(load_N, cornering_stiffness_N_per_rad, mu)
+        k = m.pi * cornering_stiffness_N_per_rad / (4 * mu * load_N)
+        if m.name == "sympy":
+            import sympy
+
+            def coefficient(c: Fraction) -> Any:
+                return sympy.Rational(c.numerator, c.denominator)
+        else:
+
+            def coefficient(c: Fraction) -> Any:
+                return float(c)
+
+        return tuple(
+            -(mu * load_N / m.pi) * coefficient(g) * k ** (2 * i + 1)
+            for i, g in enumerate(_shape_series_coefficients(order))
+        )
+
     def lateral_force_series(
         self,
         tan_slip: Any,
@@ -81,24 +108,11 @@ class SchallamachTurner:
     ) -> Any:
         """Taylor polynomial of :meth:`lateral_force` in ``tan_slip`` through degree ``order``.
 
-        Only odd powers appear; the coefficients are exact rationals times powers of K, so for
-        SymPy arguments the result is an exact polynomial in ``tan_slip``.
+        Only odd powers appear (see :meth:`series_coefficients`); for SymPy arguments the result
+        is an exact polynomial in ``tan_slip``.
         """
-        _check_order(order)
-        m = math_for(tan_slip, load_N, cornering_stiffness_N_per_rad, mu)
-        k = m.pi * cornering_stiffness_N_per_rad / (4 * mu * load_N)
-        x = k * tan_slip
-        if m.name == "sympy":
-            import sympy
-
-            def coefficient(c: Fraction) -> Any:
-                return sympy.Rational(c.numerator, c.denominator)
-        else:
-
-            def coefficient(c: Fraction) -> Any:
-                return float(c)
-
+        coefficients = self.series_coefficients(load_N, cornering_stiffness_N_per_rad, mu, order=order)
         total = 0
-        for i, g in enumerate(_shape_series_coefficients(order)):
-            total = total + coefficient(g) * x ** (2 * i + 1)
-        return -(mu * load_N / m.pi) * total
+        for i, c in enumerate(coefficients):
+            total = total + c * tan_slip ** (2 * i + 1)
+        return total

@@ -25,9 +25,10 @@ class TyreModel(Protocol):
        (the force opposes the slip). Arguments may be floats, NumPy arrays (broadcast) or SymPy
        expressions; the result is of the same kind.
     2. The law is odd in ``tan_slip`` and ``d S / d tan_slip = -cornering_stiffness`` at 0.
-    3. ``lateral_force_series(tan_slip, load_N, cornering_stiffness_N_per_rad, mu, order=n)``
-       returns the Taylor polynomial of ``lateral_force`` in ``tan_slip`` through degree ``n``
-       (odd powers only), as the same kind of object as the arguments.
+    3. ``series_coefficients(load_N, cornering_stiffness_N_per_rad, mu, order=n)`` returns the
+       coefficients (s_1, s_3, ...) of the odd Taylor series of ``lateral_force`` in
+       ``tan_slip`` through degree ``n``, exact for SymPy arguments; ``lateral_force_series``
+       evaluates that polynomial.
     """
 
     name: str
@@ -35,6 +36,10 @@ class TyreModel(Protocol):
     def lateral_force(
         self, tan_slip: Any, load_N: Any, cornering_stiffness_N_per_rad: Any, mu: Any
     ) -> Any: ...
+
+    def series_coefficients(
+        self, load_N: Any, cornering_stiffness_N_per_rad: Any, mu: Any, *, order: int
+    ) -> tuple[Any, ...]: ...
 
     def lateral_force_series(
         self, tan_slip: Any, load_N: Any, cornering_stiffness_N_per_rad: Any, mu: Any, *, order: int

@@ -48,6 +48,66 @@ def _loads(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _derive(args: argparse.Namespace) -> int:
+    import shutil
+    from pathlib import Path
+
+    from combistab.derive import derive
+
+    vehicle = load_vehicle(args.file)
+    derivation = derive(vehicle, order=args.order, use_cache=not args.no_cache)
+    out = (
+        Path(args.out)
+        if args.out
+        else Path("reports") / "derive" / f"{Path(args.file).stem}-order{args.order}"
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    for path in sorted(derivation.directory.iterdir()):
+        if path.is_file():
+            shutil.copy2(path, out / path.name)
+    stats = derivation.stats
+    summary = {
+        "vehicle": vehicle.name,
+        "order": args.order,
+        "states": list(derivation.states),
+        "parameters": list(derivation.parameters),
+        "out": str(out),
+        "cache_hit": derivation.cache_hit,
+        "seconds": derivation.seconds,
+        "terms_per_equation": dict(zip(derivation.states, stats.terms_per_equation, strict=True)),
+        "coefficient_operations": stats.coefficient_operations,
+        "definition_operations": stats.definition_operations,
+        "generated_parameters": stats.generated_parameters,
+        "cold_derivation": {
+            "kane_seconds": stats.kane_seconds,
+            "truncation_seconds": stats.truncation_seconds,
+            "codegen_seconds": stats.codegen_seconds,
+            "total_seconds": stats.total_seconds,
+            "peak_memory_mib": stats.peak_memory_mib,
+        },
+    }
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        return EXIT_OK
+    source = "loaded from the cache" if derivation.cache_hit else "derived"
+    print(f"{vehicle.name}: order {args.order}, {source} in {derivation.seconds:.2f} s -> {out}/")
+    print(f"  states y = ({', '.join(derivation.states)})")
+    terms = ", ".join(f"{s} {n}" for s, n in summary["terms_per_equation"].items())
+    print(f"  terms per equation: {terms}")
+    print(
+        f"  operations: {stats.coefficient_operations} in the coefficients + "
+        f"{stats.definition_operations} in {stats.generated_parameters} generated parameters p_i "
+        f"= {stats.total_operations}"
+    )
+    print(
+        f"  cold derivation: Kane {stats.kane_seconds:.2f} s, truncation {stats.truncation_seconds:.2f} s, "
+        f"code and text {stats.codegen_seconds:.2f} s, total {stats.total_seconds:.2f} s, "
+        f"peak memory {stats.peak_memory_mib:.0f} MiB"
+    )
+    print("  files: " + ", ".join(sorted(p.name for p in out.iterdir())))
+    return EXIT_OK
+
+
 def _vehicles(args: argparse.Namespace) -> int:
     for stem, path in bundled_vehicles().items():
         print(f"{stem}\t{path}")
@@ -79,6 +139,20 @@ def build_parser() -> argparse.ArgumentParser:
     loads.add_argument("file", metavar="FILE", help="vehicle file (TOML)")
     loads.add_argument("--json", action="store_true", help="print the JSON document instead of a table")
     loads.set_defaults(run=_loads)
+
+    derive = commands.add_parser(
+        "derive", help="Kane equations, the truncated 3rd/5th-order form, generated code (cached)"
+    )
+    derive.add_argument("file", metavar="VEHICLE", help="vehicle file (TOML)")
+    derive.add_argument("--order", type=int, choices=(3, 5), default=3, help="truncation order (default 3)")
+    derive.add_argument(
+        "--out", metavar="DIR", help="output folder (default reports/derive/<vehicle>-order<N>)"
+    )
+    derive.add_argument(
+        "--no-cache", action="store_true", help="derive cold, ignoring (and refreshing) the cache"
+    )
+    derive.add_argument("--json", action="store_true", help="print the summary as JSON")
+    derive.set_defaults(run=_derive)
 
     vehicles = commands.add_parser("vehicles", help="list the bundled vehicle files and their paths")
     vehicles.set_defaults(run=_vehicles)

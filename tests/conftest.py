@@ -1,4 +1,4 @@
-"""Shared fixtures: a seeded RNG, and writing TOML text to a file under tmp_path."""
+"""Shared fixtures: a seeded RNG, TOML files under tmp_path, and cached derivations."""
 
 from __future__ import annotations
 
@@ -25,3 +25,26 @@ def write_toml(tmp_path: Path):
         return path
 
     return write
+
+
+@pytest.fixture(scope="session")
+def derivation_cache(tmp_path_factory) -> Path:
+    """One derivation cache for the whole test session (each derivation runs cold once)."""
+    return tmp_path_factory.mktemp("derive-cache")
+
+
+@pytest.fixture(scope="session")
+def derived(derivation_cache):
+    """derived(vehicle_stem, order) -> (Derivation, Vehicle), derived once per session."""
+    from combistab.derive import derive
+    from combistab.scenarios import bundled_vehicle, load_vehicle
+
+    memo = {}
+
+    def get(stem: str, order: int):
+        if (stem, order) not in memo:
+            vehicle = load_vehicle(bundled_vehicle(stem))
+            memo[stem, order] = (derive(vehicle, order=order, cache_dir=derivation_cache), vehicle)
+        return memo[stem, order]
+
+    return get

@@ -1,0 +1,147 @@
+"""Kane's equations of a :class:`~._model.MultibodyModel` with SymPy's ``physics.mechanics``.
+
+Equation form (state order at the top, as the paper's eqns (3)-(6))::
+
+    y  = (phi_1..phi_{N-1}, v, r, dphi_1..dphi_{N-1})
+    q' = dphi                                         (kinematical equations)
+    M(q) u' = F0(q, u) + G(q) S,  u = (v, r, dphi)    (dynamical equations)
+    S_k = tyre law of tan(alpha_k),  tan(alpha_k) = (vel(P_k) . b_y) / (vel(P_k) . b_x)
+
+with V entering through the constraint vel(A0) = V a1 + v a2 of the first body's mass centre.
+The tyre forces are kept as the separate vector S: F0 holds the inertial terms, G the generalized
+active force per unit tyre force, so the full equations and the truncated ones share one
+derivation. The drive force that holds V does no work in the independent speeds (its partial
+velocities are zero), so it does not appear.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy
+from sympy.physics import mechanics as me
+
+from ._model import MultibodyModel, Tyre
+
+
+@dataclass(frozen=True)
+class KaneEquations:
+    """The dynamical equations of a model; see the module docstring for the form.
+
+    Attributes
+    ----------
+    coordinates, speeds : tuple of sympy.Symbol
+        q = (phi_1..) and u = (v, r, dphi_1..); states = coordinates + speeds.
+    speed : sympy.Expr
+        The forward speed V (a parameter).
+    mass_matrix : sympy.Matrix, shape (n_u, n_u)
+    forcing : sympy.Matrix, shape (n_u, 1)
+        F0, without tyre forces.
+    tyre_gains : sympy.Matrix, shape (n_u, n_tyres)
+        G; column k is the generalized force of a unit force of tyre k.
+    slip_numerators, slip_denominators : tuple of sympy.Expr
+        Lateral and longitudinal velocity of each tyre's point in its body frame.
+    tyres : tuple of Tyre
+    """
+
+    coordinates: tuple[sympy.Symbol, ...]
+    speeds: tuple[sympy.Symbol, ...]
+    speed: sympy.Expr
+    mass_matrix: sympy.Matrix
+    forcing: sympy.Matrix
+    tyre_gains: sympy.Matrix
+    slip_numerators: tuple[sympy.Expr, ...]
+    slip_denominators: tuple[sympy.Expr, ...]
+    tyres: tuple[Tyre, ...]
+    parameters: tuple[sympy.Symbol, ...]
+
+    @property
+    def states(self) -> tuple[sympy.Symbol, ...]:
+        return (*self.coordinates, *self.speeds)
+
+    def tyre_forces(self) -> list[sympy.Expr]:
+        """The full nonlinear tyre forces S_k(y) as SymPy expressions."""
+        return [
+            tyre.model.lateral_force(num / den, tyre.load, tyre.cornering_stiffness, tyre.friction)
+            for tyre, num, den in zip(self.tyres, self.slip_numerators, self.slip_denominators, strict=True)
+        ]
+
+
+def form_kane_equations(model: MultibodyModel) -> KaneEquations:
+    """Kane's equations of ``model`` (SymPy KanesMethod); see the module docstring."""
+    model.check()
+    t = me.dynamicsymbols._t
+    n_bodies = len(model.bodies)
+    # Time-dependent twins of the plain state symbols, as KanesMethod needs them.
+    plain = model.states
+    timed = {s: sympy.Function(s.name)(t) for s in plain}
+    q = [timed[s] for s in model.coordinates]
+    u = [timed[s] for s in model.speeds]
+    v, r = u[0], u[1]
+
+    inertial = me.ReferenceFrame("N")
+    frames = [me.ReferenceFrame(f"F{i}") for i in range(n_bodies)]
+    origins: list[me.Point] = []
+    rigid_bodies = []
+    # The heading psi (psi' = r) is ignorable: it orients the first body but drops out of M and
+    # F. It is passed to KanesMethod only so that a chain of one body still has a coordinate.
+    heading = sympy.Function("psi")(t)
+    frames[0].orient_axis(inertial, inertial.z, heading)
+    frames[0].set_ang_vel(inertial, r * frames[0].z)
+    for i, body in enumerate(model.bodies):
+        frame = frames[i]
+        if i == 0:
+            origin = me.Point(f"{body.name}_origin")
+            origin.set_vel(inertial, model.forward_speed * frame.x + v * frame.y)
+            mass_centre = origin
+        else:
+            parent_frame, parent_origin = frames[i - 1], origins[i - 1]
+            frame.orient_axis(parent_frame, parent_frame.z, q[i - 1])
+            frame.set_ang_vel(parent_frame, u[i + 1] * parent_frame.z)
+            origin = parent_origin.locatenew(f"{body.name}_origin", body.joint_x * parent_frame.x)
+            origin.v2pt_theory(parent_origin, inertial, parent_frame)
+            mass_centre = origin.locatenew(f"{body.name}_cm", body.cm_x * frame.x)
+            mass_centre.v2pt_theory(origin, inertial, frame)
+        origins.append(origin)
+        inertia = (me.inertia(frame, 0, 0, body.yaw_inertia), mass_centre)
+        rigid_bodies.append(me.RigidBody(body.name, mass_centre, frame, body.mass, inertia))
+
+    index = {body.name: i for i, body in enumerate(model.bodies)}
+    unit_forces = [sympy.Symbol(f"_S{k}") for k in range(len(model.tyres))]
+    loads = []
+    numerators, denominators = [], []
+    for k, tyre in enumerate(model.tyres):
+        point = model.points[tyre.point]
+        i = index[point.body]
+        frame, origin = frames[i], origins[i]
+        location = origin.locatenew(point.name, point.x * frame.x + point.y * frame.y)
+        velocity = location.v2pt_theory(origin, inertial, frame)
+        numerators.append(velocity.dot(frame.y))
+        denominators.append(velocity.dot(frame.x))
+        loads.append((location, unit_forces[k] * frame.y))
+
+    kinematics = [heading.diff(t) - r] + [qi.diff(t) - ui for qi, ui in zip(q, u[2:], strict=True)]
+    kane = me.KanesMethod(inertial, q_ind=[heading, *q], u_ind=u, kd_eqs=kinematics)
+    kane.kanes_equations(rigid_bodies, loads)
+    to_plain = {timed[s]: s for s in plain}
+
+    def plain_form(expr):
+        return sympy.sympify(expr).subs(to_plain)
+
+    forcing_all = kane.forcing.applyfunc(plain_form)
+    if heading in forcing_all.atoms(sympy.Function) | kane.mass_matrix.atoms(sympy.Function):
+        raise AssertionError("the heading appears in the equations: they are not invariant under yaw")
+    gains = forcing_all.jacobian(unit_forces)
+    forcing = (forcing_all - gains * sympy.Matrix(unit_forces)).applyfunc(sympy.expand)
+    return KaneEquations(
+        coordinates=model.coordinates,
+        speeds=model.speeds,
+        speed=model.forward_speed,
+        mass_matrix=kane.mass_matrix.applyfunc(plain_form),
+        forcing=forcing,
+        tyre_gains=gains,
+        slip_numerators=tuple(plain_form(e) for e in numerators),
+        slip_denominators=tuple(plain_form(e) for e in denominators),
+        tyres=tuple(model.tyres),
+        parameters=model.parameters(),
+    )

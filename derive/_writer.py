@@ -1,0 +1,217 @@
+"""Writing the truncated equations: readable text and LaTeX in the style of the paper's eqn (11),
+and a machine-readable JSON document.
+
+Each equation is a sum of monomials in the states with coefficients ``c*p_k`` (c rational),
+followed by the definitions of the generated parameters p_k in evaluation order, each in terms of
+the vehicle parameters, V and earlier p_j. JSON shape::
+
+    {"order": 5, "states": [...], "parameters": [...], "speed": "V",
+     "equations": [{"state": "v", "terms": {"1,0,0,0": "-2*p_12", ...}}, ...],
+     "definitions": [["p_1", "m_0 + m_1"], ...]}
+
+A term key lists the exponents of the states in state order. The text is written straight from
+the constant pool (no SymPy printing), so even the 65 000 definitions of the A-double at order 5
+take well under a second; :func:`sympy_definitions` gives the same content as SymPy objects.
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from typing import Any
+
+import sympy
+
+from ._constant_pool import ONE, ConstantPool, coefficient_expression
+from ._truncation import TruncatedEquations
+
+
+class _Names:
+    """Text and LaTeX names of the nodes one set of equations needs, p_1, p_2, ... in order."""
+
+    def __init__(self, pool: ConstantPool, roots: list[int]):
+        self.pool = pool
+        self.order = pool.required(roots)
+        self.text: dict[int, str] = {ONE: "1"}
+        self.latex: dict[int, str] = {ONE: "1"}
+        self.definitions: list[int] = []
+        for a in self.order:
+            node = pool.nodes[a]
+            if node[0] == "symbol":
+                self.text[a] = str(node[1])
+                self.latex[a] = sympy.latex(node[1])
+            else:
+                self.definitions.append(a)
+                k = len(self.definitions)
+                self.text[a] = f"p_{k}"
+                self.latex[a] = f"p_{{{k}}}"
+
+    # -- one node's definition ----------------------------------------------------------------
+    def definition_text(self, a: int) -> str:
+        return self._definition(a, self.text, _scaled_text, "{}*{}", "1/{}", "{}**({})", "{}({})")
+
+    def definition_latex(self, a: int) -> str:
+        return self._definition(
+            a,
+            self.latex,
+            _scaled_latex,
+            "{} {}",
+            "\\frac{{1}}{{{}}}",
+            "{{{}}}^{{{}}}",
+            "\\{}{{\\left({}\\right)}}",
+        )
+
+    def _definition(self, a, names, scaled, mul, inv, power, function) -> str:
+        node = self.pool.nodes[a]
+        kind = node[0]
+        if kind == "*":
+            return mul.format(names[node[1]], names[node[2]])
+        if kind == "+":
+            return _signed_sum([(c, names[b]) for b, c in node[1]], scaled)
+        if kind == "inv":
+            return inv.format(names[node[1]])
+        if kind == "scaled":
+            return _signed_sum([(node[2], names[node[1]])], scaled)
+        if kind == "pow":
+            return power.format(names[node[1]], node[2])
+        if kind in ("sin", "cos"):
+            return function.format(kind, names[node[1]])
+        raise ValueError(f"unknown node kind {kind!r}")
+
+
+def _scaled_text(scale: Fraction, name: str) -> str:
+    return name if scale == 1 else f"{scale}*{name}"
+
+
+def _scaled_latex(scale: Fraction, name: str) -> str:
+    if scale == 1:
+        return name
+    if scale.denominator == 1:
+        return f"{scale.numerator} {name}"
+    return f"\\frac{{{scale.numerator}}}{{{scale.denominator}}} {name}"
+
+
+def _signed_sum(terms: list[tuple[Fraction, str]], scaled) -> str:
+    parts = []
+    for i, (c, name) in enumerate(terms):
+        sign = "-" if c < 0 else "+"
+        body = scaled(abs(c), name)
+        parts.append(("-" + body) if i == 0 and sign == "-" else body if i == 0 else f" {sign} {body}")
+    return "".join(parts)
+
+
+def _sorted_keys(truncated: TruncatedEquations, row) -> list[int]:
+    space = truncated.space
+    return sorted(row.terms, key=lambda k: (space.degree(k), [-e for e in space.exponents(k)]))
+
+
+def _monomial_text(truncated: TruncatedEquations, key: int, latex: bool) -> str:
+    factors = []
+    for state, e in zip(truncated.states, truncated.space.exponents(key), strict=True):
+        if e:
+            name = sympy.latex(state) if latex else str(state)
+            factors.append(name if e == 1 else (f"{name}^{{{e}}}" if latex else f"{name}**{e}"))
+    return (" " if latex else "*").join(factors)
+
+
+def _equation(truncated: TruncatedEquations, names: _Names, row, latex: bool) -> str:
+    terms = []
+    for key in _sorted_keys(truncated, row):
+        scale, node = row.terms[key]
+        name = names.latex[node] if latex else names.text[node]
+        joined = (
+            f"{name} {_monomial_text(truncated, key, True)}"
+            if latex
+            else f"{name}*{_monomial_text(truncated, key, False)}"
+        )
+        if name == "1":
+            joined = _monomial_text(truncated, key, latex)
+        terms.append((scale, joined))
+    return _signed_sum(terms, _scaled_latex if latex else _scaled_text) if terms else "0"
+
+
+def text_document(truncated: TruncatedEquations, title: str) -> str:
+    """Readable text: one equation per state, then the p definitions."""
+    names = _Names(truncated.pool, truncated.roots())
+    lines = [
+        f"# {title}",
+        f"# truncated at order {truncated.order}; states y = ({', '.join(map(str, truncated.states))})",
+        "",
+    ]
+    for state, row in zip(truncated.states, truncated.rows, strict=True):
+        lines.append(f"d{state}/dt = {_equation(truncated, names, row, False)}")
+    lines += ["", f"# {len(names.definitions)} generated parameters, in evaluation order"]
+    lines += [f"{names.text[a]} = {names.definition_text(a)}" for a in names.definitions]
+    return "\n".join(lines) + "\n"
+
+
+def latex_document(truncated: TruncatedEquations, title: str) -> str:
+    """A LaTeX fragment (align* environments) with the content of :func:`text_document`."""
+    names = _Names(truncated.pool, truncated.roots())
+    out = [f"% {title}", "\\begin{align*}"]
+    for state, row in zip(truncated.states, truncated.rows, strict=True):
+        out.append(f"\\dot{{{sympy.latex(state)}}} &= {_equation(truncated, names, row, True)} \\\\")
+    out += ["\\end{align*}", "\\begin{align*}"]
+    out += [f"{names.latex[a]} &= {names.definition_latex(a)} \\\\" for a in names.definitions]
+    out.append("\\end{align*}")
+    return "\n".join(out) + "\n"
+
+
+def json_document(truncated: TruncatedEquations) -> dict[str, Any]:
+    """The machine-readable form (see the module docstring)."""
+    names = _Names(truncated.pool, truncated.roots())
+    space = truncated.space
+    equations = []
+    for state, row in zip(truncated.states, truncated.rows, strict=True):
+        terms = {
+            ",".join(map(str, space.exponents(key))): _scaled_text(
+                row.terms[key][0], names.text[row.terms[key][1]]
+            )
+            if row.terms[key][0] >= 0
+            else "-" + _scaled_text(-row.terms[key][0], names.text[row.terms[key][1]])
+            for key in _sorted_keys(truncated, row)
+        }
+        equations.append({"state": str(state), "terms": terms})
+    return {
+        "order": truncated.order,
+        "states": [str(s) for s in truncated.states],
+        "parameters": [str(s) for s in truncated.parameters],
+        "speed": str(truncated.speed),
+        "equations": equations,
+        "definitions": [[names.text[a], names.definition_text(a)] for a in names.definitions],
+    }
+
+
+def sympy_definitions(truncated: TruncatedEquations):
+    """(rows as lists of SymPy terms coefficient * monomial, definitions [(p_k, expr)])."""
+    names, definitions = truncated.pool.definitions(truncated.roots())
+    space = truncated.space
+    rows = []
+    for row in truncated.rows:
+        rows.append(
+            [
+                coefficient_expression(row.terms[key], names)
+                * sympy.Mul(*(s**e for s, e in zip(truncated.states, space.exponents(key), strict=True)))
+                for key in _sorted_keys(truncated, row)
+            ]
+        )
+    return rows, definitions
+
+
+def operation_count(truncated: TruncatedEquations) -> tuple[int, int]:
+    """(operations of the coefficients, operations of the p definitions they need).
+
+    The cost of evaluating the straight-line program: each addition, subtraction,
+    multiplication (by a parameter or by a number other than +-1), division and function call
+    counts one.
+    """
+    coefficient_ops = sum(1 for row in truncated.rows for scale, _ in row.terms.values() if abs(scale) != 1)
+    definition_ops = 0
+    pool = truncated.pool
+    for a in pool.required(truncated.roots()):
+        node = pool.nodes[a]
+        kind = node[0]
+        if kind == "+":
+            definition_ops += len(node[1]) - 1 + sum(1 for _, c in node[1] if abs(c) != 1)
+        elif kind in ("*", "inv", "pow", "sin", "cos", "scaled"):
+            definition_ops += 1
+    return coefficient_ops, definition_ops
