@@ -8,7 +8,7 @@
 #
 # "Set up" is idempotent: Debian packages the project needs are installed when missing (as root,
 # or through sudo), a virtual environment is created in .venv (override with COMBISTAB_VENV), and
-# the project is installed into it in editable mode with its test extras whenever pyproject.toml
+# the project is installed into it in editable mode with its test and benchmark extras whenever pyproject.toml
 # changed since the last install. Extra arguments after test/test-slow go to pytest.
 set -euo pipefail
 
@@ -55,7 +55,7 @@ install_python_environment() {
   want="$(sha256sum pyproject.toml | cut -d' ' -f1) $("$VENV/bin/python" --version 2>&1)"
   if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
     say "installing combistab and its dependencies into $VENV"
-    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -e ".[test]"
+    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -e ".[test,bench]"
     printf '%s' "$want" >"$stamp"
   fi
 }
@@ -67,6 +67,9 @@ main_job() {
   echo
   echo "== combistab loads $vehicle"
   "$cli" loads "$vehicle"
+  echo
+  echo "== combistab derive $vehicle --order 3"
+  "$cli" derive "$vehicle" --order 3
 }
 
 job="${1:-run}"

@@ -14,7 +14,17 @@ from ._derivation import derive_model as derive_model
 from ._derivation import vehicle_parameter_vector as vehicle_parameter_vector
 from ._kane import KaneEquations as KaneEquations
 from ._kane import form_kane_equations as form_kane_equations
+from ._linear_stability import CriticalSpeed as CriticalSpeed
+from ._linear_stability import critical_speed as critical_speed
+from ._loading_sweep import GeneralizedHopf as GeneralizedHopf
+from ._loading_sweep import LoadingSweep as LoadingSweep
 from ._model import MultibodyModel as MultibodyModel
+from ._normal_form import HopfNormalForm as HopfNormalForm
+from ._normal_form import hopf_normal_form as hopf_normal_form
+from ._predictions import HopfPrediction as HopfPrediction
+from ._predictions import TruncatedSystem as TruncatedSystem
+from ._predictions import predict as predict
+from ._predictions import predict_system as predict_system
 from ._truncation import SymmetryError as SymmetryError
 from ._truncation import TruncatedEquations as TruncatedEquations
 from ._truncation import truncate as truncate

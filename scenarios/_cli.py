@@ -108,6 +108,114 @@ def _derive(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _speed_range(text: str) -> tuple[float, float]:
+    try:
+        low, high = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise InvalidInputError(f"--speed-range {text}: expected LOW:HIGH in m/s, e.g. 1:60") from None
+    if not 0 < low < high:
+        raise InvalidInputError(f"--speed-range {text}: need 0 < LOW < HIGH")
+    return low, high
+
+
+def _prediction_lines(prediction) -> list[str]:
+    c = prediction.critical
+    low, high = c.speed_range_mps
+    if c.speed_mps is None:
+        return [f"{prediction.vehicle}: stable from {low:g} to {high:g} m/s (order {prediction.order})"]
+    lines = [
+        f"{prediction.vehicle} (order {prediction.order}): {c.instability} at V_c = {c.speed_mps:.6f} m/s "
+        f"({c.speed_mps * 3.6:.2f} km/h)"
+        + (
+            f", omega = {c.frequency_rad_s:.5f} rad/s ({c.frequency_rad_s / (2 * 3.141592653589793):.4f} Hz)"
+            if c.frequency_rad_s
+            else ""
+        ),
+        f"  growth slope d sigma/dV = {c.growth_slope_per_m:.6g} 1/m",
+    ]
+    nf = prediction.normal_form
+    if nf is None:
+        return lines
+    lines.append(f"  Hopf bifurcation: {prediction.kind}; K3 = {nf.K3:.6g} 1/s, l1 = K3/omega = {nf.l1:.6g}")
+    kappa = prediction.amplitude_coefficients
+    if kappa:
+        side = "below" if (nf.K3 * c.growth_slope_per_m > 0) else "above"
+        stability = "unstable" if side == "below" else "stable"
+        lines.append(
+            f"  {stability} limit cycle {side} V_c, amplitude = kappa * sqrt(|V - V_c|) [rad, V in m/s]:"
+        )
+        phases = prediction.phases
+        for name, k in kappa.items():
+            lines.append(f"    {name:<14} kappa = {k:.6g} rad/sqrt(m/s), phase {phases[name]:+.4f} rad")
+    if prediction.order >= 5:
+        lines.append(f"  K5 = {nf.K5:.6g} 1/s, l2 = {nf.l2:.6g}")
+        fold = prediction.fold
+        if fold:
+            amplitudes = ", ".join(f"{n} {a:.4g} rad" for n, a in fold[1].items())
+            lines.append(f"  fold of limit cycles at V_n = {fold[0]:.6f} m/s: {amplitudes}")
+        else:
+            lines.append("  no fold of limit cycles (K3 and K5 have the same sign)")
+    return lines
+
+
+def _predict(args: argparse.Namespace) -> int:
+    from combistab.derive import predict
+    from combistab.derive._loading_sweep import LoadingSweep, parse_sweep
+
+    speed_range = _speed_range(args.speed_range)
+    if args.sweep is None:
+        prediction = predict(load_vehicle(args.file), order=args.order, speed_range_mps=speed_range)
+        print(
+            json.dumps(prediction.document(), indent=2)
+            if args.json
+            else "\n".join(_prediction_lines(prediction))
+        )
+        return EXIT_OK
+    key, values = parse_sweep(args.sweep)
+    sweep = LoadingSweep(args.file, key, order=args.order, speed_range_mps=speed_range)
+    points = sweep.sweep(values)
+    gh = sweep.generalized_hopf(points)
+    if args.json:
+        document = {
+            "vehicle": points[0].prediction.vehicle,
+            "order": args.order,
+            "key": key,
+            "points": [{"value": p.value, **p.prediction.document()} for p in points],
+            "generalized_hopf": None
+            if gh is None
+            else {
+                "value": gh.value,
+                "critical_speed_mps": gh.critical_speed_mps,
+                "dK3_dd": gh.dK3_dd,
+                "K5": gh.K5,
+            },
+        }
+        print(json.dumps(document, indent=2))
+        return EXIT_OK
+    print(f"{points[0].prediction.vehicle}: stability boundary over {key} (order {args.order})")
+    header = (
+        f"{key:>20} {'V_c m/s':>12} {'omega rad/s':>12} {'K3 1/s':>12}"
+        + (f" {'K5 1/s':>12}" if args.order >= 5 else "")
+        + "  kind"
+    )
+    print(header)
+    for p in points:
+        c, nf = p.prediction.critical, p.prediction.normal_form
+        speed = f"{c.speed_mps:12.6f}" if c.speed_mps is not None else f"{'stable':>12}"
+        omega = f"{c.frequency_rad_s:12.6f}" if c.frequency_rad_s is not None else f"{'-':>12}"
+        k3 = f"{nf.K3:12.5g}" if nf else f"{'-':>12}"
+        k5 = (f" {nf.K5:12.5g}" if nf else f" {'-':>12}") if args.order >= 5 else ""
+        print(f"{p.value:20.6g} {speed} {omega} {k3}{k5}  {p.prediction.kind or c.instability or '-'}")
+    if gh is None:
+        print("no generalized-Hopf point (K3 keeps its sign) in the range")
+    else:
+        print(
+            f"generalized-Hopf point: {key} = d_0 = {gh.value:.8g} at V_c = {gh.critical_speed_mps:.6f} m/s; "
+            f"nu2 = {gh.dK3_dd:.5g} * (d - d_0)" + (f"; K5 = {gh.K5:.5g}" if gh.K5 is not None else "")
+        )
+    return EXIT_OK
+
+
 def _vehicles(args: argparse.Namespace) -> int:
     for stem, path in bundled_vehicles().items():
         print(f"{stem}\t{path}")
@@ -153,6 +261,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     derive.add_argument("--json", action="store_true", help="print the summary as JSON")
     derive.set_defaults(run=_derive)
+
+    predict = commands.add_parser(
+        "predict", help="critical speed, Lyapunov coefficients, limit-cycle amplitudes"
+    )
+    predict.add_argument("file", metavar="VEHICLE", help="vehicle file (TOML)")
+    predict.add_argument("--order", type=int, choices=(3, 5), default=3, help="truncation order (default 3)")
+    predict.add_argument(
+        "--speed-range", default="1:60", metavar="LOW:HIGH", help="searched speeds, m/s (default 1:60)"
+    )
+    predict.add_argument(
+        "--sweep", metavar="KEY=START:STOP:N", help="vary a numeric key: stability boundary and K3"
+    )
+    predict.add_argument("--json", action="store_true", help="print the JSON document")
+    predict.set_defaults(run=_predict)
 
     vehicles = commands.add_parser("vehicles", help="list the bundled vehicle files and their paths")
     vehicles.set_defaults(run=_vehicles)

@@ -20,6 +20,7 @@ from typing import Any
 
 from combistab.engines import TYRE_MODELS
 
+from ._key_paths import with_value
 from ._problems import MISSING, InputFileError, Problem
 from ._static_loads import solve_static_loads
 from ._table_reader import TableReader, read_toml_file
@@ -28,15 +29,23 @@ from ._vehicle import Axle, TyreSpec, Unit, Vehicle
 from ._wheels import resolve_wheels
 
 
-def load_vehicle(path: str | Path) -> Vehicle:
-    """Read and validate a vehicle file.
+def load_vehicle(path: str | Path, *, overrides: Mapping[str, float] | None = None) -> Vehicle:
+    """Read and validate a vehicle file, optionally with numeric keys replaced.
+
+    ``overrides`` maps key paths such as ``"units[3].cm_x_m"`` to values; the result is
+    validated as a whole, exactly as if the file said so.
 
     Raises
     ------
     InputFileError
         Listing every problem as ``file: key.path: value: rule``.
+    InvalidInputError
+        For an override whose key path is not a numeric key of the file.
     """
-    return vehicle_from_mapping(read_toml_file(path), source=str(path))
+    document = read_toml_file(path)
+    for key, value in (overrides or {}).items():
+        document = with_value(document, key, value, source=str(path))
+    return vehicle_from_mapping(document, source=str(path))
 
 
 def vehicle_from_mapping(data: Mapping[str, Any], *, source: str = "<vehicle>") -> Vehicle:
