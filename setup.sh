@@ -70,6 +70,9 @@ main_job() {
   echo
   echo "== combistab derive $vehicle --order 3"
   "$cli" derive "$vehicle" --order 3
+  echo
+  echo "== combistab predict $vehicle --order 5"
+  "$cli" predict "$vehicle" --order 5
 }
 
 job="${1:-run}"
