@@ -195,6 +195,25 @@ def _full_expressions(equations: KaneEquations):
     return n_u, slips, forces, slopes, law
 
 
+def _rhs_pairs(equations: KaneEquations, slips, forces, law, mass_index: str):
+    """(name, expression) pairs of the right-hand side, in evaluation order, in three groups:
+    tan(slip) per tyre, tyre force per tyre, then the entries of M (named by ``mass_index``,
+    e.g. "M[{}, {}]") and of F = F0 + G S."""
+    n_u = len(equations.speeds)
+    slip_pairs = [
+        (str(t), num / den)
+        for t, num, den in zip(slips, equations.slip_numerators, equations.slip_denominators, strict=True)
+    ]
+    force_pairs = [(str(s), law_k[0]) for s, law_k in zip(forces, law, strict=True)]
+    m, g = equations.mass_matrix, equations.tyre_gains
+    dyn_pairs = [(mass_index.format(i, j), m[i, j]) for i in range(n_u) for j in range(n_u)]
+    dyn_pairs += [
+        (f"F[{i}]", equations.forcing[i] + sum(g[i, k] * forces[k] for k in range(len(forces))))
+        for i in range(n_u)
+    ]
+    return slip_pairs, force_pairs, dyn_pairs
+
+
 class _Printer(NumPyPrinter):
     def __init__(self):
         super().__init__({"fully_qualified_modules": False, "inline": True, "allow_unknown_functions": False})
@@ -218,18 +237,9 @@ def full_source(equations: KaneEquations, digest: str) -> str:
         lines += [f"    {name} = {printer.doprint(e)}" for (name, _), e in zip(pairs, reduced, strict=True)]
         return lines
 
-    slip_pairs = [
-        (str(t), num / den)
-        for t, num, den in zip(slips, equations.slip_numerators, equations.slip_denominators, strict=True)
-    ]
-    force_pairs = [(str(s), law_k[0]) for s, law_k in zip(forces, law, strict=True)]
+    slip_pairs, force_pairs, dyn_pairs = _rhs_pairs(equations, slips, forces, law, "M[{}, {}]")
     m = equations.mass_matrix
     g = equations.tyre_gains
-    dyn_pairs = [(f"M[{i}, {j}]", m[i, j]) for i in range(n_u) for j in range(n_u)]
-    dyn_pairs += [
-        (f"F[{i}]", equations.forcing[i] + sum(g[i, k] * forces[k] for k in range(len(forces))))
-        for i in range(n_u)
-    ]
     rhs_lines = unpack + emit(slip_pairs) + emit(force_pairs)
     rhs_lines += [f"    M = np.zeros(({n_u}, {n_u}), dtype=dtype)", f"    F = np.zeros({n_u}, dtype=dtype)"]
     rhs_lines += emit(dyn_pairs)
@@ -330,18 +340,7 @@ def c_source(equations: KaneEquations, digest: str) -> str:
             out.append(f"    {'' if '[' in name else 'const double '}{name} = {printer.doprint(e)};")
         return out
 
-    slip_pairs = [
-        (f"{t}", num / den)
-        for t, num, den in zip(slips, equations.slip_numerators, equations.slip_denominators, strict=True)
-    ]
-    force_pairs = [(f"{s}", law_k[0]) for s, law_k in zip(forces, law, strict=True)]
-    m = equations.mass_matrix
-    g = equations.tyre_gains
-    dyn_pairs = [(f"M[{i}][{j}]", m[i, j]) for i in range(n_u) for j in range(n_u)]
-    dyn_pairs += [
-        (f"F[{i}]", equations.forcing[i] + sum(g[i, k] * forces[k] for k in range(len(forces))))
-        for i in range(n_u)
-    ]
+    slip_pairs, force_pairs, dyn_pairs = _rhs_pairs(equations, slips, forces, law, "M[{}][{}]")
     lines += emit(slip_pairs) + emit(force_pairs) + emit(dyn_pairs)
     lines += [f"    ydot[{i}] = {s};" for i, s in enumerate(equations.speeds[2:])]
     header = (
