@@ -59,7 +59,8 @@ class DerivationStats:
 
     ``terms_per_equation`` counts monomials per state equation; the operation counts are those of
     the straight-line program (:func:`._writer.operation_count`) for the coefficients and for the
-    p definitions; times in s, memory in MiB (peak resident set of the process).
+    p definitions; times in s; memory in MiB: the peak resident set of the process that derived
+    (``combistab derive`` runs in a fresh process, so there it is the derivation's own peak).
     """
 
     order: int
@@ -182,8 +183,8 @@ def derive_model(
     model: MultibodyModel, *, order: int, cache_dir: Path | None = None, use_cache: bool = True
 ) -> Derivation:
     """Derive (or load from the cache) the full and truncated equations of ``model``."""
-    if order not in (1, 3, 5, 7):
-        raise ValueError(f"order must be 3 or 5 (or 1 or 7), got {order!r}")
+    if order not in (3, 5):
+        raise ValueError(f"order must be 3 or 5, got {order!r}")
     start = time.perf_counter()
     digest = expressions_digest(model_description(model), f"order={order}", _source_digest())
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()

@@ -34,7 +34,9 @@ class CriticalSpeed:
 
     speed_mps : V_c [m/s]; instability : "flutter" | "divergence" | None; frequency_rad_s :
     omega at V_c (0 for divergence); growth_slope_per_m : d sigma / dV at V_c [1/m];
-    speed_range_mps : the searched range; eigenvalues : of A(V_c), sorted by real part.
+    speed_range_mps : the searched range; eigenvalues : of A(V_c), sorted by real part;
+    unstable_at_lowest_speed : already unstable at the low end of the range (then, with
+    speed_mps None, ``instability`` says which kind of eigenvalue is unstable throughout).
     """
 
     speed_mps: float | None
@@ -86,6 +88,12 @@ def critical_speed(
             crossing = k
             break
     if crossing is None:
+        if unstable_at_low and sigma[-1] >= 0 and np.all(sigma >= 0):
+            # Unstable over the whole range: no crossing to report, but say what is unstable.
+            values = np.linalg.eigvals(linear(low))
+            worst = values[int(np.argmax(values.real))]
+            kind = "flutter" if abs(worst.imag) > 1e-8 * max(1.0, abs(worst)) else "divergence"
+            return CriticalSpeed(None, kind, None, None, (low, high), None, True)
         return CriticalSpeed(None, None, None, None, (low, high), None, unstable_at_low)
     v_c = brentq(
         lambda v: spectral_abscissa(linear, v), speeds[crossing], speeds[crossing + 1], xtol=xtol, rtol=1e-15

@@ -151,6 +151,7 @@ class HopfPrediction:
             "order": self.order,
             "speed_range_mps": list(c.speed_range_mps),
             "critical_speed_mps": c.speed_mps,
+            "unstable_at_lowest_speed": c.unstable_at_lowest_speed,
             "instability": c.instability,
             "frequency_rad_s": c.frequency_rad_s,
             "growth_slope_per_m": c.growth_slope_per_m,

@@ -12,7 +12,7 @@ For each case (vehicle, order) this prints wall time, peak memory and output siz
 - ``symengine``: the same differentiation on SymEngine expressions, then ``expand``.
 
 Each path runs in its own subprocess (so peak memory is its own) under a wall-clock cap
-(default 600 s) and an address-space cap (default 16 GiB); past either it is reported as
+(default 600 s) and a resident-memory cap (default 16 GiB, polled); past either it is reported as
 "did not finish", with the last stage it reached. A naive path's time is that of the
 differentiation (the issue's definition); reaching eqn (2)'s form needs the expansion into
 monomial coefficients as well, reported as "coefficients at". Output size is the operation count
@@ -175,8 +175,7 @@ _RUNNERS = {"combistab": _run_combistab_staged, "sympy": _run_sympy, "symengine"
 _FINAL_STAGE = {"combistab": "done", "sympy": "cse", "symengine": "expanded"}
 
 
-def _child(path: str, stem: str, order: int, memory_bytes: int, queue) -> None:
-    resource.setrlimit(resource.RLIMIT_AS, (memory_bytes, memory_bytes))
+def _child(path: str, stem: str, order: int, queue) -> None:
     try:
         _RUNNERS[path](stem, order, queue.put)
     except MemoryError:
@@ -185,8 +184,20 @@ def _child(path: str, stem: str, order: int, memory_bytes: int, queue) -> None:
         queue.put({"stage": "error", "reason": f"{type(error).__name__}: {error}"})
 
 
+def _resident_gib(pid: int) -> float:
+    """Resident set of a process [GiB] from /proc (0 if it is gone)."""
+    try:
+        with open(f"/proc/{pid}/status") as status:
+            for line in status:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 2**20
+    except OSError:
+        pass
+    return 0.0
+
+
 def run_case(path: str, stem: str, order: int, *, cap_seconds: float, memory_gib: float) -> dict:
-    """One path on one case in a subprocess, capped in wall time and address space.
+    """One path on one case in a subprocess, capped in wall time and resident memory.
 
     The child reports after each stage; the result is the last stage reached, with
     ``status`` "ok" if it reached the final one, else "did not finish" and the reason.
@@ -195,7 +206,7 @@ def run_case(path: str, stem: str, order: int, *, cap_seconds: float, memory_gib
 
     context = multiprocessing.get_context("spawn")
     queue = context.Queue()
-    process = context.Process(target=_child, args=(path, stem, order, int(memory_gib * 2**30), queue))
+    process = context.Process(target=_child, args=(path, stem, order, queue))
     deadline = time.perf_counter() + cap_seconds
     process.start()
     last: dict = {}
@@ -209,6 +220,10 @@ def run_case(path: str, stem: str, order: int, *, cap_seconds: float, memory_gib
                 break
             if time.perf_counter() > deadline:
                 reason = f"over {cap_seconds:.0f} s"
+                process.kill()
+                break
+            if _resident_gib(process.pid) > memory_gib:
+                reason = f"over {memory_gib:.0f} GiB resident"
                 process.kill()
                 break
             continue
@@ -279,7 +294,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cases", nargs="+", default=list(CASES), help="vehicle:order, e.g. a_double:5")
     parser.add_argument("--paths", nargs="+", default=list(PATHS), choices=PATHS)
     parser.add_argument("--cap-seconds", type=float, default=600.0, help="wall-clock cap per naive run")
-    parser.add_argument("--memory-gib", type=float, default=16.0, help="address-space cap per run")
+    parser.add_argument("--memory-gib", type=float, default=16.0, help="resident-memory cap per run")
     parser.add_argument("--save", metavar="FILE", help="also write the results as JSON")
     args = parser.parse_args(argv)
     results = {}

@@ -121,6 +121,10 @@ def _speed_range(text: str) -> tuple[float, float]:
 def _prediction_lines(prediction) -> list[str]:
     c = prediction.critical
     low, high = c.speed_range_mps
+    if c.speed_mps is None and c.unstable_at_lowest_speed:
+        return [
+            f"{prediction.vehicle}: unstable ({c.instability}) over the whole range {low:g} to {high:g} m/s"
+        ]
     if c.speed_mps is None:
         return [f"{prediction.vehicle}: stable from {low:g} to {high:g} m/s (order {prediction.order})"]
     lines = [

@@ -42,6 +42,7 @@ def test_loads_json_shape_and_values():
             assert axle["axle_load_N"] == loads.units[i].axle_loads_N[j]
             assert axle["tyre_load_N"] == wheel.tyre_load_N
             assert axle["wheel_cornering_stiffness_N_per_rad"] == wheel.cornering_stiffness_N_per_rad
+            # C = n c(Fz) exactly up to one rounding of the product (1e-15).
             assert axle["tyre_cornering_stiffness_N_per_rad"] * (axle["tyres"] // 2) == pytest.approx(
                 axle["wheel_cornering_stiffness_N_per_rad"], rel=1e-15
             )

@@ -84,9 +84,13 @@ def test_cache_hit_and_cold_run(tmp_path):
     assert first.directory == second.directory == cold.directory
     assert first.digest == second.digest
     assert [p.name for p in tmp_path.iterdir()] == [first.directory.name]  # no staging left over
-    # The numbers of a vehicle do not enter the key: another loading reuses the derivation.
+    # The numbers of a vehicle do not enter the key: another loading reuses the derivation ...
+    moved = load_vehicle(bundled_vehicle(), overrides={"units[1].cm_x_m": -5.0})
+    reused = derive(moved, order=3, cache_dir=tmp_path)
+    assert reused.cache_hit and reused.digest == first.digest
+    # ... while another order is another derivation.
     other = derive(load_vehicle(bundled_vehicle()), order=5, cache_dir=tmp_path)
-    assert other.digest != first.digest
+    assert not other.cache_hit and other.digest != first.digest
 
 
 def test_writer_outputs_agree_with_the_series(derived):
@@ -109,6 +113,7 @@ def test_writer_outputs_agree_with_the_series(derived):
                 expected = a[i, exponents.index(1)]
             else:
                 expected = b[i, monomials3.index(exponents)]
+            # 1e-12: the same rational expressions, evaluated by SymPy and by the generated code.
             assert value == pytest.approx(expected, rel=1e-12)
     text = (derivation.directory / "equations.txt").read_text()
     assert text.count("\ndphi_1/dt = dphi_1\n") == 1
@@ -166,6 +171,7 @@ def test_cli_derive_writes_and_reports(tmp_path):
     )
     assert first.returncode == 0, first.stderr
     summary = json.loads(first.stdout)
+    # 4 linear + 20 cubic monomials in 4 states (C(6, 3) = 20): every odd monomial survives.
     assert summary["cache_hit"] is False and summary["terms_per_equation"] == {
         "phi_1": 1,
         "v": 24,

@@ -113,6 +113,8 @@ def test_analytic_jacobian_matches_complex_step(derived, rng):
         V = rng.uniform(10.0, 35.0)
         h = 1e-30
         # Complex step: d f / d y_j = Im f(y + i h e_j) / h, exact to rounding for analytic f.
+        # 1e-9: the analytic Jacobian goes through two LU solves with M (condition ~1e4 with
+        # these masses and inertias), which the complex step does once.
         reference = np.array([derivation.full.rhs(y + 1j * h * e, V, p).imag / h for e in np.eye(n)]).T
         np.testing.assert_allclose(
             derivation.full.jacobian(y, V, p), reference, rtol=1e-9, atol=1e-11 * np.abs(reference).max()

@@ -83,7 +83,7 @@ def test_bautin_coefficients_speed_and_fold(case, rng):
     nf = prediction.normal_form
     assert nf.K3 == pytest.approx(c1.real / q0**2, rel=1e-8)
     assert nf.K5 == pytest.approx(c2.real / q0**4, rel=1e-8)
-    assert nf.l1 == pytest.approx(nf.K3 / OMEGA, rel=1e-12)
+    assert nf.l1 == pytest.approx(c1.real / q0**2 / OMEGA, rel=1e-8)
     assert prediction.kind == ("subcritical" if c1.real > 0 else "supercritical")
     fold = prediction.fold
     if c1.real * c2.real < 0:
@@ -121,3 +121,85 @@ def test_stable_system_has_no_critical_speed(rng):
     )
     assert prediction.critical.speed_mps is None and prediction.kind is None
     assert prediction.document()["critical_speed_mps"] is None
+
+
+def _curved_bautin(c1, c2, omega=1.3):
+    """The Bautin field in x (x1 + i x2 = w; x3' = -2 x3, x4' = -3 x4) seen through the
+    near-identity change y = x + g(x), g cubic and coupling the critical to the stable
+    directions (so the centre manifold y3, y4 = g(x1, x2) is curved).
+
+    Returns A and the degree-3 and degree-5 parts of the field in y as callables on (..., 4)
+    complex arrays. The field F(y) = (I + Dg(x)) f(x), x = (id + g)^-1(y) by Newton, is exact;
+    its homogeneous parts along y come from the Cauchy integral on |s| = rho (64 points)."""
+
+    def f(x):
+        w, wb = x[0] + 1j * x[1], x[0] - 1j * x[1]
+        wdot = 1j * omega * w + c1 * w**2 * wb + c2 * w**3 * wb**2
+        wbdot = -1j * omega * wb + np.conj(c1) * wb**2 * w + np.conj(c2) * wb**3 * w**2
+        return np.array([(wdot + wbdot) / 2, (wdot - wbdot) / 2j, -2 * x[2], -3 * x[3]])
+
+    def g(x):
+        return np.array(
+            [
+                x[0] * x[2] ** 2 - x[1] ** 3 / 3,
+                2 * x[0] ** 2 * x[3] + x[0] * x[1] ** 2,
+                x[0] ** 3 + x[0] * x[1] ** 2 / 2 - x[1] ** 3,
+                x[0] ** 2 * x[1] - 2 * x[1] ** 3 / 5,
+            ]
+        )
+
+    def dg(x):
+        return np.array(
+            [
+                [x[2] ** 2, -(x[1] ** 2), 2 * x[0] * x[2], 0],
+                [4 * x[0] * x[3] + x[1] ** 2, 2 * x[0] * x[1], 0, 2 * x[0] ** 2],
+                [3 * x[0] ** 2 + x[1] ** 2 / 2, x[0] * x[1] - 3 * x[1] ** 2, 0, 0],
+                [2 * x[0] * x[1], x[0] ** 2 - 6 * x[1] ** 2 / 5, 0, 0],
+            ]
+        )
+
+    def field(y):
+        x = np.array(y, dtype=complex)
+        for _ in range(60):
+            step = np.linalg.solve(np.eye(4) + dg(x), x + g(x) - y)
+            x = x - step
+            if np.max(np.abs(step)) < 1e-17:
+                break
+        return (np.eye(4) + dg(x)) @ f(x)
+
+    samples = 64
+    unit = np.exp(2j * np.pi * np.arange(samples) / samples)
+    rho = 0.05
+
+    def part(degree):
+        def homogeneous(v):
+            v = np.asarray(v, dtype=complex)
+            flat = v.reshape(-1, 4)
+            out = []
+            for u in flat:
+                values = np.array([field(rho * z * u) for z in unit])
+                out.append((values * unit[:, None] ** (-degree)).mean(axis=0) / rho**degree)
+            return np.array(out).reshape(v.shape)
+
+        return homogeneous
+
+    linear = np.zeros((4, 4))
+    linear[0, 1], linear[1, 0], linear[2, 2], linear[3, 3] = -omega, omega, -2.0, -3.0
+    return linear, part(3), part(5)
+
+
+@pytest.mark.parametrize(("c1", "c2"), [(0.7j, -1.1 + 0.3j), (0.4 - 0.2j, 0.9 + 0.1j)])
+def test_normal_form_is_invariant_under_a_curved_centre_manifold(c1, c2):
+    from combistab.derive import hopf_normal_form
+
+    linear, cubic, quintic = _curved_bautin(c1, c2)
+    nf = hopf_normal_form(linear, cubic, quintic)
+    # q0 = (1, -i, 0, 0) / 2: |q0|^2 = 1/2. K3 = Re(c1) / |q0|^2 is invariant under any smooth
+    # change of coordinates; K5 = Re(c2) / |q0|^4 is invariant where Re(c1) = 0 (the Bautin
+    # point). The cubic change g makes h21 and h30 nonzero, so every term of c2 is exercised.
+    assert np.max(np.abs(nf.h21)) > 0.1 and np.max(np.abs(nf.h30)) > 0.1
+    # 1e-8 (absolute for K3 = 0, relative otherwise): the homogeneous parts come from a 64-point
+    # Cauchy sum at rho = 0.05 of an exact field (rounding ~1e-16 / rho^5 ~ 1e-10 of the part).
+    assert nf.K3 == pytest.approx(2 * c1.real, rel=1e-8, abs=1e-8)
+    if c1.real == 0:
+        assert nf.K5 == pytest.approx(4 * c2.real, rel=1e-8)

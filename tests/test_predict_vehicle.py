@@ -15,7 +15,11 @@ import sympy
 from combistab.derive import parameter_values, predict, vehicle_parameter_vector
 from combistab.derive._normal_form import multilinear
 from combistab.engines._shooting import periodic_orbit
-from combistab.scenarios import bundled_vehicle, vehicle_from_mapping
+from combistab.scenarios import bundled_vehicle, load_vehicle, vehicle_from_mapping
+
+
+def load_vehicle_default():
+    return load_vehicle(bundled_vehicle())
 
 
 def test_k3_matches_finite_difference_third_derivatives(derived):
@@ -203,6 +207,16 @@ def test_cli_predict_json_contract(tmp_path):
     assert doc["instability"] == "flutter" and doc["hopf"] == "subcritical"
     assert set(doc["amplitude_coefficient_rad"]) == {"semitrailer"}
     assert doc["l1"] == pytest.approx(doc["K3"] / doc["frequency_rad_s"], rel=1e-12)
+    # The value, against the hand-derived linear model of the same two-unit vehicle and its
+    # Routh-Hurwitz root (the default tractor-semitrailer has the same structure: two tractor
+    # axles, one trailer axle). 1e-8: both are roots of the same linear model.
+    from scipy.optimize import brentq
+
+    V, a_hand = hand_linear_model(parameter_values(load_vehicle_default()))
+    lam = sympy.Symbol("lam")
+    a4, a3, a2, a1, a0 = a_hand.charpoly(lam).all_coeffs()
+    hurwitz = sympy.lambdify(V, a3 * a2 * a1 - a4 * a1**2 - a0 * a3**2)
+    assert doc["critical_speed_mps"] == pytest.approx(brentq(hurwitz, 15.0, 35.0, xtol=1e-12), rel=1e-8)
     text = subprocess.run(
         [sys.executable, "-m", "combistab.scenarios", "predict", str(bundled_vehicle())],
         capture_output=True,
@@ -226,3 +240,33 @@ def test_cli_predict_json_contract(tmp_path):
     )
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
     assert "units[7].cm_x_m: (missing): the file has no key units[7]" in bad.stderr
+
+
+def test_order5_branch_beats_order3_against_shooting(derived):
+    derivation3, vehicle = derived("tractor_semitrailer", 3)
+    derivation5, _ = derived("tractor_semitrailer", 5)
+    third = predict(vehicle, order=3, derivation=derivation3)
+    fifth = predict(vehicle, order=5, derivation=derivation5)
+    p = vehicle_parameter_vector(derivation5, vehicle)
+    nf = fifth.normal_form
+    v_c = fifth.critical.speed_mps
+    lambdas = np.array([0.2, 0.4, 0.8])
+    errors3, errors5 = [], []
+    for lam in lambdas:
+        speed = v_c - lam
+        (small,) = [a["semitrailer"] for a in fifth.amplitudes(speed)][:1]
+        r = small / (2 * abs(nf.q[0]))
+        theta = -math.pi / 2 - np.angle(nf.q[0])
+        guess = 2 * r * (nf.q * np.exp(1j * theta)).real
+        orbit = periodic_orbit(
+            lambda y, s=speed: derivation5.full.rhs(y, s, p), guess, 2 * math.pi / nf.omega
+        )
+        exact = orbit.amplitude[0]
+        errors3.append(abs(third.amplitude_coefficients["semitrailer"] * math.sqrt(lam) - exact) / exact)
+        errors5.append(abs(small - exact) / exact)
+    # Both errors are O(lambda) (K3 and the eigenvector are taken at V_c, and y = 2 Re(z q) drops
+    # the centre manifold's O(r^3) terms), but the K5 r^5 term removes most of the order-3
+    # error: measured about 16x smaller here (0.05 % vs 0.8 % at lambda = 0.2). Requiring 5x
+    # fails for K5 = 0 (no gain), for the wrong sign of K5 (about 2x worse) or for a factor-2
+    # error in it.
+    assert all(5 * e5 < e3 for e5, e3 in zip(errors5, errors3, strict=True)), (errors3, errors5)

@@ -52,12 +52,17 @@ def assert_every_unit_balances(v, loads):
         force = sum(q for _, q in supports) - weight - ul.rear_hitch_load_N
         moment = sum(q * x for x, q in supports) - weight * u.cm_x_m - ul.rear_hitch_load_N * rear_x
         scale = weight + ul.rear_hitch_load_N
-        # 1e-12: balance is solved in closed form, so residuals are rounding only.
+        # 1e-12: balance is solved in closed form, so residuals are rounding only (~1e-16 per
+        # operation); moments are forces times lever arms of up to 10 m, hence the 10 m scale.
         assert abs(force) <= 1e-12 * scale, f"unit {i} force residual {force}"
         assert abs(moment) <= 1e-12 * scale * 10.0, f"unit {i} moment residual {moment}"
         if i + 1 < len(v.units):
             following = loads.units[i + 1].front_hitch_load_N
             assert ul.rear_hitch_load_N == (following if v.units[i + 1].front_hitch_carries_load else 0.0)
+
+
+# rel=1e-12 below: the hand formulas and the solver evaluate the same lever rule in a different
+# order of operations, so they agree to rounding (~1e-16); 1e-12 leaves ample margin.
 
 
 def test_default_vehicle_three_axle_loads_by_hand():

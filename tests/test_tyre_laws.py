@@ -19,6 +19,7 @@ def test_registry_names_are_the_file_format_names():
 
 
 def test_laws_at_hand_points():
+    # rel 1e-15 / 1e-14: one or two roundings of double arithmetic (sin/atan add ~1 ulp each).
     assert ConstantStiffness(1.5e5)(12345.0) == 1.5e5
     # c1 Fz - c2 Fz^2 at Fz = 20 kN: 8 * 2e4 - 1e-4 * 4e8 = 1.6e5 - 4e4
     assert QuadraticStiffness(8.0, 1e-4)(2e4) == pytest.approx(1.2e5, rel=1e-15)
