@@ -23,13 +23,12 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Sequence
-from fractions import Fraction
 
 import sympy
 from sympy.printing.c import C99CodePrinter
 from sympy.printing.numpy import NumPyPrinter
 
-from ._constant_pool import ONE, ConstantPool
+from ._constant_pool import ONE, ConstantPool, Rational
 from ._kane import KaneEquations
 from ._truncation import TruncatedEquations
 
@@ -57,7 +56,7 @@ def _header(
     )
 
 
-def _float(value: Fraction) -> str:
+def _float(value: Rational) -> str:
     return repr(float(value))
 
 

@@ -20,11 +20,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping, Sequence
-from fractions import Fraction
 
 import sympy
 
-from ._constant_pool import ONE, UNIT, ZERO, Coefficient, ConstantPool
+from ._constant_pool import ONE, UNIT, ZERO, Coefficient, ConstantPool, Rational
 
 
 class SeriesSpace:
@@ -104,7 +103,7 @@ class SeriesSpace:
     def linear_sum(self, items: Iterable[tuple[Series, Coefficient | int]]) -> Series:
         """sum_k c_k * s_k in one pass (each coefficient folded once, not pairwise)."""
         pool = self.pool
-        buckets: dict[int, dict[int, Fraction]] = {}
+        buckets: dict[int, dict[int, Rational]] = {}
         for series, factor in items:
             factor = _as_coefficient(factor)
             if not factor[0]:
@@ -116,13 +115,13 @@ class SeriesSpace:
         return Series(self, _fold(pool, buckets))
 
 
-def _as_coefficient(value: Coefficient | int | Fraction) -> Coefficient:
+def _as_coefficient(value: Coefficient | int | Rational) -> Coefficient:
     if isinstance(value, tuple):
         return value
-    return (Fraction(value), ONE)
+    return (Rational(value), ONE)
 
 
-def _fold(pool: ConstantPool, buckets: Mapping[int, Mapping[int, Fraction]]) -> dict[int, Coefficient]:
+def _fold(pool: ConstantPool, buckets: Mapping[int, Mapping[int, Rational]]) -> dict[int, Coefficient]:
     terms = {}
     for key, bucket in buckets.items():
         coefficient = pool.combine(bucket)
@@ -163,12 +162,12 @@ class Series:
         return self.space.linear_sum([(self, UNIT), (other, UNIT)])
 
     def __sub__(self, other: Series) -> Series:
-        return self.space.linear_sum([(self, UNIT), (other, (Fraction(-1), ONE))])
+        return self.space.linear_sum([(self, UNIT), (other, (Rational(-1), ONE))])
 
     def __neg__(self) -> Series:
         return Series(self.space, {k: (-s, n) for k, (s, n) in self.terms.items()})
 
-    def scale(self, factor: Coefficient | int | Fraction) -> Series:
+    def scale(self, factor: Coefficient | int | Rational) -> Series:
         """This series times a constant."""
         factor = _as_coefficient(factor)
         if not factor[0]:
@@ -189,7 +188,7 @@ class Series:
         by_degree: list[list[tuple[int, Coefficient]]] = [[] for _ in range(order + 1)]
         for key, coefficient in b.terms.items():
             by_degree[degree(key)].append((key, coefficient))
-        buckets: dict[int, dict[int, Fraction]] = {}
+        buckets: dict[int, dict[int, Rational]] = {}
         for key_a, (scale_a, node_a) in a.terms.items():
             for d in range(order - degree(key_a) + 1):
                 for key_b, (scale_b, node_b) in by_degree[d]:
@@ -238,12 +237,12 @@ def power(series: Series, n: int) -> Series:
     for k, delta_k in enumerate(powers):
         if k > n:
             break
-        items.append((delta_k, pool.product((Fraction(math.comb(n, k)), ONE), a_power[n - k])))
+        items.append((delta_k, pool.product((Rational(math.comb(n, k)), ONE), a_power[n - k])))
     return space.linear_sum(items)
 
 
 def _series_in_delta(
-    series: Series, coefficients: Sequence[Fraction | Coefficient], *, divide_by_constant: bool
+    series: Series, coefficients: Sequence[Rational | Coefficient], *, divide_by_constant: bool
 ):
     """sum_k c_k u^k with u = delta (or delta / a when ``divide_by_constant``), truncated."""
     space = series.space
@@ -264,18 +263,18 @@ def reciprocal(series: Series) -> Series:
     a = series.constant_term()
     if not a[0]:
         raise ZeroDivisionError("1/x of a series without constant part (x is small)")
-    terms = [Fraction((-1) ** k) for k in range(space.order + 1)]
+    terms = [Rational((-1) ** k) for k in range(space.order + 1)]
     return _series_in_delta(series, terms, divide_by_constant=True).scale(space.pool.reciprocal(a))
 
 
-def rational_power(series: Series, exponent: Fraction) -> Series:
+def rational_power(series: Series, exponent: Rational) -> Series:
     """series ** exponent (e.g. 1/2) = a^e sum_k binom(e, k) (b/a)^k; a must be nonzero."""
     space = series.space
     a = series.constant_term()
     if not a[0]:
         raise ValueError("fractional power of a series without constant part")
     terms = []
-    binomial = Fraction(1)
+    binomial = Rational(1)
     for k in range(space.order + 1):
         terms.append(binomial)
         binomial = binomial * (exponent - k) / (k + 1)
@@ -284,19 +283,19 @@ def rational_power(series: Series, exponent: Fraction) -> Series:
     )
 
 
-def _taylor(kind: str, order: int) -> list[Fraction]:
+def _taylor(kind: str, order: int) -> list[Rational]:
     """Taylor coefficients about 0 of sin, cos, atan, asin through ``order``."""
-    c = [Fraction(0)] * (order + 1)
+    c = [Rational(0)] * (order + 1)
     for k in range(order + 1):
         if kind == "sin" and k % 2 == 1:
-            c[k] = Fraction((-1) ** (k // 2), math.factorial(k))
+            c[k] = Rational((-1) ** (k // 2), math.factorial(k))
         elif kind == "cos" and k % 2 == 0:
-            c[k] = Fraction((-1) ** (k // 2), math.factorial(k))
+            c[k] = Rational((-1) ** (k // 2), math.factorial(k))
         elif kind == "atan" and k % 2 == 1:
-            c[k] = Fraction((-1) ** (k // 2), k)
+            c[k] = Rational((-1) ** (k // 2), k)
         elif kind == "asin" and k % 2 == 1:
             j = k // 2
-            c[k] = Fraction(math.factorial(2 * j), 4**j * math.factorial(j) ** 2 * (2 * j + 1))
+            c[k] = Rational(math.factorial(2 * j), 4**j * math.factorial(j) ** 2 * (2 * j + 1))
     return c
 
 
@@ -311,8 +310,8 @@ def elementary(kind: str, series: Series) -> Series:
         if not a[0]:
             return sin_delta if kind == "sin" else cos_delta
         angle = pool.scaled_node(a)
-        sin_a = (Fraction(1), pool.trig("sin", angle))
-        cos_a = (Fraction(1), pool.trig("cos", angle))
+        sin_a = (Rational(1), pool.trig("sin", angle))
+        cos_a = (Rational(1), pool.trig("cos", angle))
         if kind == "sin":
             return space.linear_sum([(cos_delta, sin_a), (sin_delta, cos_a)])
         return space.linear_sum([(cos_delta, cos_a), (sin_delta, (-sin_a[0], sin_a[1]))])
@@ -379,7 +378,7 @@ class SeriesConverter:
             if expr.exp.is_Integer:
                 return power(base, int(expr.exp))
             if expr.exp.is_Rational:
-                return rational_power(base, Fraction(int(expr.exp.p), int(expr.exp.q)))
+                return rational_power(base, Rational(int(expr.exp.p), int(expr.exp.q)))
         kind = self._FUNCTIONS.get(type(expr))
         if kind is not None:
             return elementary(kind, self(expr.args[0]))

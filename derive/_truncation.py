@@ -17,11 +17,10 @@ mirror-symmetric, so every even-degree coefficient must come out exactly zero: t
 from __future__ import annotations
 
 from dataclasses import dataclass
-from fractions import Fraction
 
 import sympy
 
-from ._constant_pool import ONE, UNIT, Coefficient, ConstantPool
+from ._constant_pool import ONE, UNIT, Coefficient, ConstantPool, Rational
 from ._kane import KaneEquations
 from ._series import Series, SeriesConverter, SeriesSpace, polynomial, reciprocal
 
@@ -67,7 +66,7 @@ class TruncatedEquations:
 
     def coefficient(self, row: int, exponents: tuple[int, ...]) -> Coefficient:
         """Coefficient of one monomial in row ``row`` ((0, ONE) if absent)."""
-        return self.rows[row].terms.get(self.space.key(exponents), (Fraction(0), ONE))
+        return self.rows[row].terms.get(self.space.key(exponents), (Rational(0), ONE))
 
     def roots(self) -> list[int]:
         """Constant-pool nodes that the coefficients use."""
@@ -88,7 +87,7 @@ def truncate(equations: KaneEquations, order: int) -> TruncatedEquations:
     ):
         tan_slip = convert(num) * reciprocal(convert(den))
         odd = tyre.model.series_coefficients(tyre.load, tyre.cornering_stiffness, tyre.friction, order=order)
-        coefficients = [(Fraction(0), ONE)] * (order + 1)
+        coefficients = [(Rational(0), ONE)] * (order + 1)
         for j, c in enumerate(odd):
             coefficients[2 * j + 1] = pool.from_sympy(sympy.sympify(c))
         forces.append(polynomial(tan_slip, coefficients))
@@ -125,15 +124,15 @@ def invert_constant_matrix(pool: ConstantPool, matrix: list[list[Coefficient]]) 
     leading pivot is nonzero for all physical parameter values.
     """
     n = len(matrix)
-    a = [row[:] + [(Fraction(int(i == j)), ONE) for j in range(n)] for i, row in enumerate(matrix)]
+    a = [row[:] + [(Rational(int(i == j)), ONE) for j in range(n)] for i, row in enumerate(matrix)]
 
     def combine(x: Coefficient, y: Coefficient, factor: Coefficient) -> Coefficient:
         """x - factor * y."""
         product = pool.product(factor, y)
-        terms: dict[int, Fraction] = {}
+        terms: dict[int, Rational] = {}
         for scale, node in (x, (-product[0], product[1])):
             if scale:
-                terms[node] = terms.get(node, Fraction(0)) + scale
+                terms[node] = terms.get(node, Rational(0)) + scale
         return pool.combine(terms)
 
     for col in range(n):

@@ -16,12 +16,11 @@ take well under a second; :func:`sympy_definitions` gives the same content as Sy
 
 from __future__ import annotations
 
-from fractions import Fraction
 from typing import Any
 
 import sympy
 
-from ._constant_pool import ONE, ConstantPool, coefficient_expression
+from ._constant_pool import ONE, ConstantPool, Rational, coefficient_expression
 from ._truncation import TruncatedEquations
 
 
@@ -78,11 +77,11 @@ class _Names:
         raise ValueError(f"unknown node kind {kind!r}")
 
 
-def _scaled_text(scale: Fraction, name: str) -> str:
+def _scaled_text(scale: Rational, name: str) -> str:
     return name if scale == 1 else f"{scale}*{name}"
 
 
-def _scaled_latex(scale: Fraction, name: str) -> str:
+def _scaled_latex(scale: Rational, name: str) -> str:
     if scale == 1:
         return name
     if scale.denominator == 1:
@@ -90,7 +89,7 @@ def _scaled_latex(scale: Fraction, name: str) -> str:
     return f"\\frac{{{scale.numerator}}}{{{scale.denominator}}} {name}"
 
 
-def _signed_sum(terms: list[tuple[Fraction, str]], scaled) -> str:
+def _signed_sum(terms: list[tuple[Rational, str]], scaled) -> str:
     parts = []
     for i, (c, name) in enumerate(terms):
         sign = "-" if c < 0 else "+"
