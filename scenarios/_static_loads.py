@@ -72,23 +72,37 @@ def static_loads(vehicle: Vehicle, *, gravity_m_per_s2: float = STANDARD_GRAVITY
 def solve_static_loads(
     vehicle: Vehicle, problems: list[Problem], *, gravity_m_per_s2: float = STANDARD_GRAVITY_M_PER_S2
 ) -> StaticLoads | None:
-    """Like :func:`static_loads`, but appends problems to ``problems`` and returns None on failure.
+    """Like :func:`static_loads`, but appends problems to ``problems`` and returns None on failure."""
+    before = len(problems)
+    solved = solve_chain(list(enumerate(vehicle.units)), problems, gravity_m_per_s2=gravity_m_per_s2)
+    if len(problems) > before or len(solved) != len(vehicle.units):
+        return None
+    return StaticLoads(
+        gravity_m_per_s2=gravity_m_per_s2, units=tuple(solved[i] for i in range(len(vehicle.units)))
+    )
 
-    A unit whose loads break a rule but are still defined (it tips, its given loads do not
-    balance) does not stop the units ahead of it from being checked too.
+
+def solve_chain(
+    indexed_units: list[tuple[int, Unit]],
+    problems: list[Problem],
+    *,
+    gravity_m_per_s2: float = STANDARD_GRAVITY_M_PER_S2,
+) -> dict[int, UnitLoads]:
+    """Loads of consecutive units ``(index in the file, unit)``, ending with the last unit.
+
+    Units are solved last first. A unit whose loads break a rule but are still defined (it
+    tips, its given loads do not balance) does not stop the units ahead of it from being
+    checked; one whose loads are undefined (two supports at one place) does.
     """
-    solved: list[UnitLoads] = []
+    solved: dict[int, UnitLoads] = {}
     rear_load = 0.0
-    for index in reversed(range(len(vehicle.units))):
-        unit = vehicle.units[index]
+    for index, unit in reversed(indexed_units):
         loads = _solve_unit(index, unit, rear_load, gravity_m_per_s2, problems)
         if loads is None:
-            return None
-        solved.append(loads)
+            break
+        solved[index] = loads
         rear_load = loads.front_hitch_load_N or 0.0
-    if problems:
-        return None
-    return StaticLoads(gravity_m_per_s2=gravity_m_per_s2, units=tuple(reversed(solved)))
+    return solved
 
 
 def _solve_unit(

@@ -5,11 +5,13 @@ Checking happens in two stages, each listing every problem it finds at once:
 1. the schema: unknown, missing and wrongly typed keys; non-finite and non-physical values; the
    chain's structure (rear hitch on the last unit, a unit without axles, an indeterminate unit
    without ``static_load_N``, ...);
-2. once the schema is clean, the physics that needs its numbers: static balance of every unit
-   (:mod:`._static_loads`) and positive tyre stiffness and friction at the resulting loads
-   (:mod:`._wheels`).
+2. the physics that needs the numbers, on everything that parsed: static balance of the
+   unbroken tail of the chain (loads flow from the last unit forward, so it stops at the last
+   unit that failed stage 1; :mod:`._static_loads`) and positive tyre stiffness and friction at
+   the loads of every unit that does not tip (:mod:`._wheels`).
 
-Either stage raises one :class:`InputFileError`; nothing is computed from a file that fails.
+The problems of both stages are raised together as one :class:`InputFileError`; nothing is
+returned from a file that fails.
 """
 
 from __future__ import annotations
@@ -22,11 +24,11 @@ from combistab.engines import TYRE_MODELS
 
 from ._key_paths import with_value
 from ._problems import MISSING, InputFileError, Problem
-from ._static_loads import solve_static_loads
+from ._static_loads import solve_chain
 from ._table_reader import TableReader, read_toml_file
 from ._tyre_laws import STIFFNESS_LAWS, LinearFriction, law_keys
 from ._vehicle import Axle, TyreSpec, Unit, Vehicle
-from ._wheels import resolve_wheels
+from ._wheels import wheels_at_loads
 
 
 def load_vehicle(path: str | Path, *, overrides: Mapping[str, float] | None = None) -> Vehicle:
@@ -51,18 +53,34 @@ def load_vehicle(path: str | Path, *, overrides: Mapping[str, float] | None = No
 def vehicle_from_mapping(data: Mapping[str, Any], *, source: str = "<vehicle>") -> Vehicle:
     """Validate parsed TOML (a mapping as ``tomllib`` returns it) and build the vehicle."""
     problems: list[Problem] = []
-    vehicle = _read_vehicle(TableReader(data, "", problems), source)
+    vehicle, tyre, units = _read_vehicle(TableReader(data, "", problems), source)
+    _check_balance_and_tyres(tyre, units, problems)
     if problems or vehicle is None:
-        raise InputFileError(source, problems)
-    loads = solve_static_loads(vehicle, problems)
-    if loads is not None:
-        resolve_wheels(vehicle, loads, problems)
-    if problems:
         raise InputFileError(source, problems)
     return vehicle
 
 
-def _read_vehicle(doc: TableReader, source: str) -> Vehicle | None:
+def _check_balance_and_tyres(
+    tyre: TyreSpec | None, units: list[Unit | None], problems: list[Problem]
+) -> None:
+    """Stage 2 on what parsed: the unbroken tail of the chain (loads flow from the last unit
+    forward), and the tyres at the loads of every unit that does not tip."""
+    tail: list[tuple[int, Unit]] = []
+    for index in reversed(range(len(units))):
+        if units[index] is None:
+            break
+        tail.insert(0, (index, units[index]))
+    loads = solve_chain(tail, problems)
+    standing = {
+        i: u
+        for i, u in loads.items()
+        if all(q > 0 for q in u.axle_loads_N) and (u.front_hitch_load_N or 1) > 0
+    }
+    wheels_at_loads(tail, standing, tyre, problems)
+
+
+def _read_vehicle(doc: TableReader, source: str) -> tuple[Vehicle | None, TyreSpec | None, list[Unit | None]]:
+    """The vehicle (None if anything is wrong), and the default tyre and units that parsed."""
     name = doc.string("name")
     description = doc.string("description", optional=True, allow_empty=True)
     tyre_table = doc.table("tyre")
@@ -77,8 +95,12 @@ def _read_vehicle(doc: TableReader, source: str) -> Vehicle | None:
     doc.finish()
     _check_unique_names(doc, units)
     if name is None or tyre is None or unit_tables is None or not units or None in units:
-        return None
-    return Vehicle(name=name, description=description, tyre=tyre, units=tuple(units), source=source)
+        return None, tyre, units
+    return (
+        Vehicle(name=name, description=description, tyre=tyre, units=tuple(units), source=source),
+        tyre,
+        units,
+    )
 
 
 def _read_tyre(table: TableReader) -> TyreSpec | None:
@@ -139,10 +161,11 @@ def _read_unit(table: TableReader, index: int, count: int) -> Unit | None:
             table.report("axles", [], "every unit needs at least one axle")
         axles = [_read_axle(a) if a else None for a in axle_tables]
     table.finish()
+    loads_ok = True
     if axle_tables and (towing or carries_load is not None):
-        _check_load_keys(table, axle_tables, support_count=len(axle_tables) + bool(carries_load))
+        loads_ok = _check_load_keys(table, axle_tables, support_count=len(axle_tables) + bool(carries_load))
     fields = (name, mass, inertia, cm_x, axle_tables)
-    if None in fields or not axles or None in axles or (not towing and carries_load is None):
+    if None in fields or not axles or None in axles or (not towing and carries_load is None) or not loads_ok:
         return None
     if index != count - 1 and rear_hitch is None:
         return None
@@ -175,12 +198,15 @@ def _read_axle(table: TableReader) -> Axle | None:
     return Axle(x_m=x, track_m=track, tyres=tyres, static_load_N=load, tyre=tyre)
 
 
-def _check_load_keys(unit: TableReader, axles: list[TableReader | None], *, support_count: int) -> None:
+def _check_load_keys(unit: TableReader, axles: list[TableReader | None], *, support_count: int) -> bool:
     """static_load_N on every axle of an indeterminate unit, and on no axle of a determinate one."""
+    ok = True
     for axle in axles:
         if axle is None:
             continue
         given = axle.has("static_load_N")
+        if (support_count >= 3) != given:
+            ok = False
         if support_count >= 3 and not given:
             axle.report(
                 "static_load_N",
@@ -195,6 +221,7 @@ def _check_load_keys(unit: TableReader, axles: list[TableReader | None], *, supp
                 f"only for a unit with three or more supports; {unit.path} has {support_count} "
                 "and its loads follow from balance",
             )
+    return ok
 
 
 def _check_unique_names(doc: TableReader, units: list[Unit | None]) -> None:

@@ -11,8 +11,8 @@ import math
 from dataclasses import dataclass
 
 from ._problems import InputFileError, Problem
-from ._static_loads import StaticLoads, static_loads
-from ._vehicle import Vehicle
+from ._static_loads import StaticLoads, UnitLoads, static_loads
+from ._vehicle import TyreSpec, Unit, Vehicle
 
 LEFT = 1
 RIGHT = -1
@@ -52,10 +52,32 @@ def lumped_wheels(vehicle: Vehicle, loads: StaticLoads | None = None) -> tuple[W
 
 def resolve_wheels(vehicle: Vehicle, loads: StaticLoads, problems: list[Problem]) -> tuple[Wheel, ...] | None:
     """Like :func:`lumped_wheels`, appending a problem for every non-positive stiffness or mu."""
+    before = len(problems)
+    wheels = wheels_at_loads(
+        list(enumerate(vehicle.units)), dict(enumerate(loads.units)), vehicle.tyre, problems
+    )
+    return None if len(problems) > before else tuple(wheels)
+
+
+def wheels_at_loads(
+    indexed_units: list[tuple[int, Unit]],
+    loads: dict[int, UnitLoads],
+    default_tyre: TyreSpec | None,
+    problems: list[Problem],
+) -> list[Wheel]:
+    """Wheels of the units that have loads; axles without a usable tyre are skipped.
+
+    ``default_tyre`` None (an invalid [tyre] table) skips every axle without its own tyre.
+    """
     wheels: list[Wheel] = []
-    for i, (unit, unit_loads) in enumerate(zip(vehicle.units, loads.units, strict=True)):
+    for i, unit in indexed_units:
+        unit_loads = loads.get(i)
+        if unit_loads is None:
+            continue
         for j, (axle, axle_load) in enumerate(zip(unit.axles, unit_loads.axle_loads_N, strict=True)):
-            tyre = vehicle.axle_tyre(i, j)
+            tyre = axle.tyre or default_tyre
+            if tyre is None or not axle_load > 0.0:
+                continue
             source = f"units[{i}].axles[{j}].tyre" if axle.tyre else "tyre"
             n = axle.tyres_per_wheel
             wheel_load = axle_load / 2.0
@@ -97,4 +119,4 @@ def resolve_wheels(vehicle: Vehicle, loads: StaticLoads, problems: list[Problem]
                         tyre_model=tyre.model,
                     )
                 )
-    return None if problems else tuple(wheels)
+    return wheels

@@ -352,3 +352,32 @@ def test_cli_validate_reports_every_file_and_exits_2(write_toml):
     assert run.returncode == 2
     assert run.stderr == f"{bad}: units[0].mass_kg: -7600.0: must be > 0\n"
     assert run.stdout.startswith(f"{good}: ok: 'test rig', 2 units, 3 axles, 14 tyres, 33000 kg")
+
+
+def test_balance_is_checked_even_when_an_earlier_unit_is_broken(write_toml):
+    # Unit 0 fails the schema (NaN mass); unit 1, the tail of the chain, still parses, so its
+    # balance is checked too: both problems are listed at once.
+    text = edited([("mass_kg = 7600.0", "mass_kg = nan"), ("cm_x_m = -6.596", "cm_x_m = 1.0")])
+    path = write_toml(text)
+    assert problem_lines(path) == [
+        f"{path}: units[0].mass_kg: nan: must be finite",
+        f"{path}: units[1].axles[0]: {TIP_AXLE_LOAD:.6g} N: computed static load must be > 0, or the unit would tip",
+    ]
+
+
+def test_tyres_of_standing_units_are_checked_beside_a_tipping_one(write_toml):
+    # The tractor's front tyre has a friction law that is negative at its load, while the
+    # semitrailer tips; the tractor still stands (its loads are positive), so both are listed.
+    override = (
+        '{ x_m = 1.105, track_m = 2.6, tyres = 2, tyre = { model = "schallamach-turner", '
+        'cornering_stiffness = { law = "constant", value_N_per_rad = 1.5e5 }, '
+        "friction = { mu0 = 0.1, mu1_per_N = 1.0e-5 } } }"
+    )
+    path = write_toml(edited([(TRACTOR_FRONT_AXLE, override), ("cm_x_m = -6.596", "cm_x_m = 1.0")]))
+    lines = problem_lines(path)
+    assert (
+        lines[0]
+        == f"{path}: units[1].axles[0]: {TIP_AXLE_LOAD:.6g} N: computed static load must be > 0, or the unit would tip"
+    )
+    assert len(lines) == 2 and lines[1].startswith(f"{path}: units[0].axles[0]: Fz = ")
+    assert "per-tyre friction from units[0].axles[0].tyre.friction is" in lines[1]
