@@ -175,7 +175,19 @@ _RUNNERS = {"combistab": _run_combistab_staged, "sympy": _run_sympy, "symengine"
 _FINAL_STAGE = {"combistab": "done", "sympy": "cse", "symengine": "expanded"}
 
 
+def _die_with_parent() -> None:
+    """Linux: have the kernel kill this child when the benchmark process dies (no orphans)."""
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
 def _child(path: str, stem: str, order: int, queue) -> None:
+    _die_with_parent()
     try:
         _RUNNERS[path](stem, order, queue.put)
     except MemoryError:
