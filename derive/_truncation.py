@@ -64,10 +64,6 @@ class TruncatedEquations:
         """Exponent tuples of a^degree(y), in the column order of A (1), B (3), C (5)."""
         return self.space.monomials(degree)
 
-    def coefficient(self, row: int, exponents: tuple[int, ...]) -> Coefficient:
-        """Coefficient of one monomial in row ``row`` ((0, ONE) if absent)."""
-        return self.rows[row].terms.get(self.space.key(exponents), (Rational(0), ONE))
-
     def roots(self) -> list[int]:
         """Constant-pool nodes that the coefficients use."""
         return [node for row in self.rows for (_, node) in row.terms.values()]

@@ -66,11 +66,6 @@ class Unit:
         """Whether this is unit 0 (no front hitch)."""
         return self.front_hitch_carries_load is None
 
-    @property
-    def support_count(self) -> int:
-        """Vertical supports: the axles, plus the front hitch where it carries load."""
-        return len(self.axles) + (1 if self.front_hitch_carries_load else 0)
-
 
 @dataclass(frozen=True)
 class Vehicle:
