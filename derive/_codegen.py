@@ -6,7 +6,9 @@ nobody edits them by hand. The functions take ``(y, V, p)``: y of shape (n_state
 state order, V the forward speed [m/s], p of shape (n_parameters,) in parameter order.
 
 Full equations (module ``full``):
-    ``rhs(y, V, p) -> ydot`` and ``jacobian(y, V, p) -> d ydot / d y`` (n, n). The dynamical rows
+    ``rhs(y, V, p) -> ydot`` and ``jacobian(y, V, p) -> d ydot / d y`` (n, n);
+    ``tyre_outputs(y, V, p) -> (tan_slip, force)`` per lumped wheel (model tyre order) and
+    ``drive_force(y, V, p)`` [N], the force that holds V. The dynamical rows
     solve M(q) u' = F(q, u) by LU (``numpy.linalg.solve``); the Jacobian uses
     d u'/d y_j = M^-1 (dF/dy_j - (dM/dy_j) u'). NumPy functions are used throughout, so complex
     states work too (for complex-step and Cauchy-integral Taylor coefficients).
@@ -296,6 +298,17 @@ def full_source(equations: KaneEquations, digest: str) -> str:
         f"    J[{n_q}:, :] = np.linalg.solve(M, dF)",
         "    return J",
     ]
+    tyre_lines = unpack + emit(slip_pairs) + emit(force_pairs)
+    tyre_lines.append(
+        f"    return np.array([{', '.join(map(str, slips))}], dtype=dtype), "
+        f"np.array([{', '.join(map(str, forces))}], dtype=dtype)"
+    )
+    drive = equations.drive_force.subs(dict(zip(equations.tyre_forces_symbols, forces, strict=True)))
+    drive_lines = unpack + emit(slip_pairs) + emit(force_pairs)
+    drive_lines.append(f"    _rates = rhs(y, V, p)[{n_q}:]")
+    drive_lines += [f"    {r} = _rates[{j}]" for j, r in enumerate(equations.accelerations)]
+    drive_lines += emit([("D", drive)])
+    drive_lines.append("    return D")
     return (
         _header(
             "Full nonlinear equations y' = f(y; V, p), with M(q) u' = F(q, u) solved by LU.",
@@ -314,7 +327,13 @@ def full_source(equations: KaneEquations, digest: str) -> str:
         "    dtype = _dtype(y)\n" + "\n".join(rhs_lines) + "\n\n\n"
         "def jacobian(y, V, p):\n"
         '    """d f / d y at (y; V, p), shape (n, n)."""\n'
-        "    dtype = _dtype(y)\n" + "\n".join(jac_lines) + "\n"
+        "    dtype = _dtype(y)\n" + "\n".join(jac_lines) + "\n\n\n"
+        "def tyre_outputs(y, V, p):\n"
+        '    """(tan(slip angle), lateral force [N]) of every lumped wheel, each shape (n_tyres,)."""\n'
+        "    dtype = _dtype(y)\n" + "\n".join(tyre_lines) + "\n\n\n"
+        "def drive_force(y, V, p):\n"
+        '    """The longitudinal force [N] on the first body that holds the forward speed V."""\n'
+        "    dtype = _dtype(y)\n" + "\n".join(drive_lines) + "\n"
     )
 
 

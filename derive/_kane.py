@@ -42,6 +42,11 @@ class KaneEquations:
     slip_numerators, slip_denominators : tuple of sympy.Expr
         Lateral and longitudinal velocity of each tyre's point in its body frame.
     tyres : tuple of Tyre
+    drive_force : sympy.Expr
+        The longitudinal force D [N] at the first body's mass centre that holds the forward
+        speed, from the momentum balance of the whole chain along a1:
+        D = sum_i m_i a_Gi . a1 - sum_k S_k (b_k . a1), in terms of the states, the speed
+        derivatives ``accelerations`` (u') and the tyre forces ``tyre_forces_symbols`` (S).
     """
 
     coordinates: tuple[sympy.Symbol, ...]
@@ -54,6 +59,9 @@ class KaneEquations:
     slip_denominators: tuple[sympy.Expr, ...]
     tyres: tuple[Tyre, ...]
     parameters: tuple[sympy.Symbol, ...]
+    drive_force: sympy.Expr
+    accelerations: tuple[sympy.Symbol, ...]
+    tyre_forces_symbols: tuple[sympy.Symbol, ...]
 
     @property
     def states(self) -> tuple[sympy.Symbol, ...]:
@@ -106,6 +114,9 @@ def form_kane_equations(model: MultibodyModel) -> KaneEquations:
         inertia = (me.inertia(frame, 0, 0, body.yaw_inertia), mass_centre)
         rigid_bodies.append(me.RigidBody(body.name, mass_centre, frame, body.mass, inertia))
 
+    # Momentum of the whole chain along a1 (hitch forces are internal): the drive force.
+    heading_axis = frames[0].x
+    inertial_part = sum(b.mass * b.masscenter.acc(inertial).dot(heading_axis) for b in rigid_bodies)
     index = {body.name: i for i, body in enumerate(model.bodies)}
     unit_forces = [sympy.Symbol(f"_S{k}") for k in range(len(model.tyres))]
     loads = []
@@ -119,6 +130,7 @@ def form_kane_equations(model: MultibodyModel) -> KaneEquations:
         numerators.append(velocity.dot(frame.y))
         denominators.append(velocity.dot(frame.x))
         loads.append((location, unit_forces[k] * frame.y))
+        inertial_part -= unit_forces[k] * frame.y.dot(heading_axis)
 
     kinematics = [heading.diff(t) - r] + [qi.diff(t) - ui for qi, ui in zip(q, u[2:], strict=True)]
     kane = me.KanesMethod(inertial, q_ind=[heading, *q], u_ind=u, kd_eqs=kinematics)
@@ -133,6 +145,11 @@ def form_kane_equations(model: MultibodyModel) -> KaneEquations:
         raise AssertionError("the heading appears in the equations: they are not invariant under yaw")
     gains = forcing_all.jacobian(unit_forces)
     forcing = (forcing_all - gains * sympy.Matrix(unit_forces)).applyfunc(sympy.expand)
+    rates = [sympy.Symbol(f"_du{j}") for j in range(len(u))]
+    to_rates = {ui.diff(t): rj for ui, rj in zip(u, rates, strict=True)}
+    to_rates |= {qi.diff(t): timed[s] for qi, s in zip(q, model.speeds[2:], strict=True)}
+    drive_force = sympy.sympify(inertial_part).subs(to_rates).subs(heading.diff(t), timed[model.yaw_rate])
+    drive_force = plain_form(drive_force)
     return KaneEquations(
         coordinates=model.coordinates,
         speeds=model.speeds,
@@ -144,4 +161,7 @@ def form_kane_equations(model: MultibodyModel) -> KaneEquations:
         slip_denominators=tuple(plain_form(e) for e in denominators),
         tyres=tuple(model.tyres),
         parameters=model.parameters(),
+        drive_force=drive_force,
+        accelerations=tuple(rates),
+        tyre_forces_symbols=tuple(unit_forces),
     )

@@ -16,8 +16,19 @@ from combistab.engines import SchallamachTurner
 TYRE = SchallamachTurner()
 
 
+def newton_euler_drive(state, speed, p):
+    """The drive force D [N] of the hand-written model (the fourth unknown of its solve)."""
+    return newton_euler_solution(state, speed, p)[3]
+
+
 def newton_euler_rhs(state, speed, p):
     """y' for y = (phi, v, r, dphi) of the two-unit vehicle; p maps parameter names to numbers."""
+    z = newton_euler_solution(state, speed, p)
+    return np.array([state[3], z[0], z[1], z[2]])
+
+
+def newton_euler_solution(state, speed, p):
+    """z = (v', r', phi'', D, Hx, Hy) of the two-unit vehicle at one state."""
     phi, v, r, dphi = state
     h, c = p["h_0"], p["c_1"]
     omega_b = r + dphi
@@ -44,9 +55,9 @@ def newton_euler_rhs(state, speed, p):
     # Unknowns z = (v', r', phi'', D, Hx, Hy); H acts on the trailer, -H on the tractor.
     matrix = np.zeros((6, 6))
     rhs = np.zeros(6)
-    # Tractor, a1: m_a (-r v) = D - Hx
+    # Tractor, a1: m_a (-r v) = D - Hx, i.e. -D + Hx = m_a r v
     matrix[0, 3], matrix[0, 4] = -1.0, 1.0
-    rhs[0] = -m_a * r * v
+    rhs[0] = m_a * r * v
     # Tractor, a2: m_a (v' + r V) = sum S - Hy
     matrix[1, 0], matrix[1, 5] = m_a, 1.0
     rhs[1] = tractor_force - m_a * r * speed
@@ -73,8 +84,7 @@ def newton_euler_rhs(state, speed, p):
     matrix[5, 4] = -c * sin
     matrix[5, 5] = c * cos
     rhs[5] = trailer_moment
-    z = np.linalg.solve(matrix, rhs)
-    return np.array([dphi, z[0], z[1], z[2]])
+    return np.linalg.solve(matrix, rhs)
 
 
 def test_full_equations_match_newton_euler(derived, rng):
@@ -107,3 +117,44 @@ def test_newton_euler_reference_is_not_trivially_equal():
     p["C_1_0"] = 1e-9
     free = newton_euler_rhs([0.1, 0.0, 0.0, 0.0], 25.0, p)
     assert abs(loaded[3] - free[3]) > 0.1 * abs(loaded[3])
+
+
+def newton_euler_outputs(state, speed, p):
+    """(drive force D [N], tyre forces [N] in model order) of the hand-written model."""
+    phi, v, r, dphi = state
+    forces = []
+    for k in (0, 1):
+        x, w = p[f"x_0_{k}"], p[f"w_0_{k}"]
+        for y in (w / 2, -w / 2):
+            forces.append(
+                TYRE.lateral_force(
+                    (v + r * x) / (speed - r * y), p[f"Q_0_{k}"], p[f"C_0_{k}"], p[f"mu_0_{k}"]
+                )
+            )
+    h, x, w = p["h_0"], p["x_1_0"], p["w_1_0"]
+    along_b1 = speed * math.cos(phi) + (v + r * h) * math.sin(phi)
+    along_b2 = -speed * math.sin(phi) + (v + r * h) * math.cos(phi)
+    for y in (w / 2, -w / 2):
+        tan_slip = (along_b2 + (r + dphi) * x) / (along_b1 - (r + dphi) * y)
+        forces.append(TYRE.lateral_force(tan_slip, p["Q_1_0"], p["C_1_0"], p["mu_1_0"]))
+    return forces
+
+
+def test_drive_force_and_tyre_forces_match_newton_euler(derived, rng):
+    derivation, vehicle = derived("tractor_semitrailer", 3)
+    nominal = {str(k): v for k, v in parameter_values(vehicle).items()}
+    for _ in range(50):
+        p = {name: value * rng.uniform(0.7, 1.3) for name, value in nominal.items()}
+        speed = rng.uniform(5.0, 40.0)
+        state = rng.uniform([-0.5, -2.0, -0.5, -0.5], [0.5, 2.0, 0.5, 0.5])
+        vector = derivation.parameter_vector(p)
+        _, forces = derivation.full.tyre_outputs(state, speed, vector)
+        expected = np.array(newton_euler_outputs(state, speed, p))
+        # 1e-12: the same tyre law on slip ratios that differ only in rounding.
+        assert np.max(np.abs(forces - expected)) <= 1e-12 * np.max(np.abs(expected))
+        # The drive force is the unknown D of the hand model's 6x6 solve (z[3] there).
+        drive = derivation.full.drive_force(state, speed, vector)
+        reference = newton_euler_drive(state, speed, p)
+        # 1e-9 of the largest tyre force: D is a small difference of large inertial and tyre
+        # terms (it vanishes in straight running), solved through two different linear systems.
+        assert abs(drive - reference) <= 1e-9 * np.max(np.abs(expected))
