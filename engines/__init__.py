@@ -1,13 +1,28 @@
 """Time-domain engines for combination vehicles, and the one tyre plug-in they all share.
 
-The engines themselves (Exudyn, MuJoCo, native SciPy, truncated equations) come with a later
-issue; this package already holds the tyre models, because every engine and ``derive/`` must use
-the same definition.
+``make_engine(name, vehicle)`` builds an engine from ``ENGINES``: so far ``native`` (SciPy on the
+generated full equations) and ``truncated`` (the order-3/5 truncated form); Exudyn and MuJoCo
+follow. Every engine and ``derive/`` use the same registered tyre model.
 """
 
+from ._engine import Engine as Engine
+from ._engine import RunResult as RunResult
+from ._engine import Status as Status
+from ._registry import ENGINES as ENGINES
+from ._registry import make_engine as make_engine
 from ._schallamach_turner import SchallamachTurner as SchallamachTurner
 from ._tyre import TYRE_MODELS as TYRE_MODELS
 from ._tyre import TyreModel as TyreModel
 from ._tyre import tyre_model as tyre_model
 
-__all__ = ["SchallamachTurner", "TYRE_MODELS", "TyreModel", "tyre_model"]
+__all__ = [
+    "ENGINES",
+    "Engine",
+    "RunResult",
+    "SchallamachTurner",
+    "Status",
+    "TYRE_MODELS",
+    "TyreModel",
+    "make_engine",
+    "tyre_model",
+]

@@ -1,0 +1,175 @@
+"""The engine interface: build once from a vehicle, then simulate runs at constant forward speed.
+
+Contract for implementers (a subclass of :class:`Engine`):
+
+1. ``__init__(vehicle, **options)`` builds everything that does not depend on the run (a
+   model, generated code, compiled objects); it keeps no global state.
+2. ``_run_impl(speed, initial_state, duration, sample_times, budget)`` integrates and returns
+   ``(times, states, status, message, cost)``: times of shape (n_t,) [s] (the sample times up
+   to where the run stopped), states of shape (n_t, n_states) in the common state order
+   y = (phi_1..phi_{N-1}, v, r, dphi_1..dphi_{N-1}), a :class:`Status`, a message and a dict of
+   cost counters (e.g. ``{"rhs_evaluations": 1234}``).
+3. It stops with ``Status.DIVERGED`` (never an exception) when the motion leaves the model's
+   range: an articulation angle past ``jackknife_rad``, a wheel whose longitudinal velocity is
+   no longer positive (slip angle past 90 degrees), or a non-finite state; and with
+   ``Status.TIMEOUT`` when the wall-clock budget is spent.
+4. Tyre forces, slip angles and the drive force are filled in by :meth:`Engine.run` from the
+   states, through :meth:`_outputs` (each engine may override it with its own values).
+
+:meth:`Engine.run` checks the arguments, calls ``_run_impl`` and returns a frozen
+:class:`RunResult`.
+"""
+
+from __future__ import annotations
+
+import enum
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+JACKKNIFE_RAD = np.pi / 2
+"""Articulation angle [rad] past which a run counts as a jackknife (diverged)."""
+
+
+class Status(enum.Enum):
+    """How a run ended."""
+
+    COMPLETED = "completed"
+    DIVERGED = "diverged"
+    TIMEOUT = "timeout"
+    FAILED = "failed"
+
+
+STATUS_MESSAGES = {
+    Status.COMPLETED: "the run reached its duration",
+    Status.DIVERGED: "the motion left the model's range",
+    Status.TIMEOUT: "the wall-clock budget was spent; raise budget_s to run longer",
+    Status.FAILED: "the integrator failed",
+}
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """One simulated run (arrays are read-only).
+
+    t : (n_t,) [s]; x : (n_t, n_states) in the common state order [rad, m/s, rad/s];
+    slip_angle : (n_t, n_tyres) [rad]; tyre_force : (n_t, n_tyres) lateral forces [N];
+    drive_force : (n_t,) [N]; status, message; cost : counters of the engine's work;
+    wall_seconds : time the run took.
+    """
+
+    engine: str
+    speed_mps: float
+    states: tuple[str, ...]
+    t: np.ndarray
+    x: np.ndarray
+    slip_angle: np.ndarray
+    tyre_force: np.ndarray
+    drive_force: np.ndarray
+    status: Status
+    message: str
+    cost: dict = field(default_factory=dict)
+    wall_seconds: float = 0.0
+
+    def state(self, name: str) -> np.ndarray:
+        """One state's time history, by name (e.g. 'phi_1')."""
+        try:
+            return self.x[:, self.states.index(name)]
+        except ValueError:
+            raise ValueError(f"Invalid state {name!r}. Valid names: {list(self.states)}") from None
+
+
+def _check_state(initial_state, n: int) -> np.ndarray:
+    state = np.asarray(initial_state, dtype=float)
+    if state.shape != (n,):
+        raise ValueError(f"initial_state must have shape ({n},), got {state.shape}")
+    if not np.all(np.isfinite(state)):
+        raise ValueError("initial_state must be finite")
+    return state
+
+
+class Engine:
+    """Base class of the engines (see the module docstring for the contract)."""
+
+    name = "engine"
+
+    def __init__(self, vehicle, *, order: int | None = None):
+        from combistab.derive import derive, vehicle_parameter_vector
+
+        self.vehicle = vehicle
+        # Outputs (slip, tyre forces, drive force) come from the generated full equations.
+        self._outputs_derivation = derive(vehicle, order=order or 3)
+        self._parameters = vehicle_parameter_vector(self._outputs_derivation, vehicle)
+        self.state_names = tuple(self._outputs_derivation.states)
+
+    def run(
+        self,
+        speed: float,
+        initial_state,
+        duration: float,
+        *,
+        sample_step: float = 0.01,
+        budget_s: float = 300.0,
+    ) -> RunResult:
+        """Simulate ``duration`` seconds at forward speed ``speed`` from ``initial_state``."""
+        if not speed > 0:
+            raise ValueError(f"speed must be > 0 m/s, got {speed!r}")
+        if not duration > 0:
+            raise ValueError(f"duration must be > 0 s, got {duration!r}")
+        if not 0 < sample_step <= duration:
+            raise ValueError(f"sample_step must be in (0, duration], got {sample_step!r}")
+        state = _check_state(initial_state, len(self.state_names))
+        samples = np.arange(0.0, duration + 0.5 * sample_step, sample_step)
+        start = time.perf_counter()
+        times, states, status, message, cost = self._run_impl(
+            float(speed), state, float(duration), samples, budget_s
+        )
+        wall = time.perf_counter() - start
+        slip, forces, drive = self._outputs(float(speed), states)
+        arrays = [np.asarray(a, dtype=float) for a in (times, states, slip, forces, drive)]
+        for a in arrays:
+            a.setflags(write=False)
+        return RunResult(
+            engine=self.name,
+            speed_mps=float(speed),
+            states=self.state_names,
+            t=arrays[0],
+            x=arrays[1],
+            slip_angle=arrays[2],
+            tyre_force=arrays[3],
+            drive_force=arrays[4],
+            status=status,
+            message=message or STATUS_MESSAGES[status],
+            cost=dict(cost),
+            wall_seconds=wall,
+        )
+
+    def _run_impl(self, speed, initial_state, duration, sample_times, budget_s):
+        raise NotImplementedError
+
+    def _outputs(self, speed: float, states: np.ndarray):
+        """(slip angle (n_t, n_tyres) [rad], tyre force (n_t, n_tyres) [N], drive force (n_t,) [N])."""
+        full = self._outputs_derivation.full
+        slips, forces, drive = [], [], []
+        for y in states:
+            tan_slip, force = full.tyre_outputs(y, speed, self._parameters)
+            slips.append(np.arctan(tan_slip))
+            forces.append(force)
+            drive.append(full.drive_force(y, speed, self._parameters))
+        n_tyres = len(self.vehicle_tyres())
+        shape = (0, n_tyres)
+        return (
+            np.array(slips).reshape(-1, n_tyres) if slips else np.zeros(shape),
+            np.array(forces).reshape(-1, n_tyres) if forces else np.zeros(shape),
+            np.array(drive),
+        )
+
+    def vehicle_tyres(self) -> list[str]:
+        """Names of the lumped wheels, in output order: '<unit>.axle<k>.<L|R>'."""
+        return [
+            f"{unit.name}.axle{k}.{side}"
+            for unit in self.vehicle.units
+            for k in range(len(unit.axles))
+            for side in ("L", "R")
+        ]

@@ -1,0 +1,92 @@
+"""The native and truncated engines: linear truth, divergence and budget statuses, outputs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from combistab.derive import derive, vehicle_parameter_vector
+from combistab.engines import ENGINES, Status, make_engine
+from combistab.scenarios import bundled_vehicle, load_vehicle
+from scipy.linalg import expm
+
+
+@pytest.fixture(scope="module")
+def vehicle():
+    return load_vehicle(bundled_vehicle())
+
+
+@pytest.fixture(scope="module")
+def native(vehicle):
+    return make_engine("native", vehicle)
+
+
+def test_registry_lists_valid_names(vehicle):
+    assert sorted(ENGINES) == ["native", "truncated"]
+    with pytest.raises(ValueError, match=r"Invalid engine 'bullet'\. Valid names: \['native', 'truncated'\]"):
+        make_engine("bullet", vehicle)
+
+
+def test_small_disturbance_follows_the_linear_solution(native, vehicle):
+    # Truth: y(t) = expm(A t) y0 for a 1e-4 rad/s articulation-rate kick; the nonlinear terms
+    # are O(|y|^3), i.e. ~|y|^2 ~ 1e-7 relative at the peak |y| ~ 4e-4.
+    speed = 20.0
+    y0 = np.array([0.0, 0.0, 0.0, 1e-4])
+    result = native.run(speed, y0, 10.0, sample_step=0.05)
+    assert result.status is Status.COMPLETED
+    derivation = derive(vehicle, order=3)
+    a = derivation.truncated.linear(speed, vehicle_parameter_vector(derivation, vehicle))
+    linear = np.array([expm(a * t) @ y0 for t in result.t])
+    # 1e-6 of the peak: the nonlinear share (~1e-7) plus the integrator's error (rtol 1e-10
+    # over ~300 steps, ~1e-8), with a margin of about 10.
+    assert np.max(np.abs(result.x - linear)) <= 1e-6 * np.max(np.abs(linear))
+
+
+def test_result_is_frozen_and_outputs_match_the_generated_functions(native, vehicle):
+    result = native.run(22.0, [0.02, 0.0, 0.0, 0.0], 2.0, sample_step=0.1)
+    assert result.x.shape == (21, 4) and result.tyre_force.shape == (21, 6) == result.slip_angle.shape
+    with pytest.raises(ValueError, match="read-only"):
+        result.x[0, 0] = 1.0
+    derivation = derive(vehicle, order=3)
+    p = vehicle_parameter_vector(derivation, vehicle)
+    tan_slip, force = derivation.full.tyre_outputs(result.x[7], 22.0, p)
+    np.testing.assert_array_equal(result.tyre_force[7], force)
+    np.testing.assert_array_equal(result.slip_angle[7], np.arctan(tan_slip))
+    assert result.drive_force[7] == derivation.full.drive_force(result.x[7], 22.0, p)
+    np.testing.assert_array_equal(result.state("phi_1"), result.x[:, 0])
+    with pytest.raises(ValueError, match=r"Invalid state 'psi'"):
+        result.state("psi")
+
+
+def test_large_disturbance_above_critical_speed_diverges_without_exception(native):
+    result = native.run(35.0, [0.0, 0.0, 0.0, 0.1], 60.0)
+    assert result.status is Status.DIVERGED
+    assert result.message.startswith("diverged at t = ")
+    assert result.t[-1] < 60.0
+
+
+def test_budget_ends_the_run_with_timeout(native):
+    result = native.run(20.0, [0.0, 0.0, 0.0, 0.01], 60.0, budget_s=1e-9)
+    assert result.status is Status.TIMEOUT and "budget" in result.message
+
+
+def test_bad_arguments_are_named(native):
+    with pytest.raises(ValueError, match="speed must be > 0"):
+        native.run(0.0, [0, 0, 0, 0], 1.0)
+    with pytest.raises(ValueError, match=r"initial_state must have shape \(4,\)"):
+        native.run(10.0, [0, 0, 0], 1.0)
+
+
+def test_truncated_engine_agrees_for_small_and_departs_for_large_disturbances(native, vehicle):
+    truncated = make_engine("truncated", vehicle, order=3)
+    small = [0.0, 0.0, 0.0, 1e-3]
+    full_small = native.run(20.0, small, 10.0, sample_step=0.1)
+    trunc_small = truncated.run(20.0, small, 10.0, sample_step=0.1)
+    # Neglected terms are O(|y|^5) relative to O(|y|): with |y| ~ 1e-3 rad, ~1e-12 relative;
+    # 1e-8 of the peak leaves room for the integrator tolerance.
+    peak = np.max(np.abs(full_small.x))
+    assert np.max(np.abs(trunc_small.x - full_small.x)) <= 1e-8 * peak
+    large = [0.0, 0.0, 0.0, 0.3]
+    full_large = native.run(20.0, large, 3.0, sample_step=0.1)
+    trunc_large = truncated.run(20.0, large, 3.0, sample_step=0.1)
+    # At 0.3 rad/s the truncation is visible: more than 1 % of the peak.
+    assert np.max(np.abs(trunc_large.x - full_large.x)) > 1e-2 * np.max(np.abs(full_large.x))
