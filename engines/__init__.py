@@ -8,6 +8,10 @@ follow. Every engine and ``derive/`` use the same registered tyre model.
 from ._engine import Engine as Engine
 from ._engine import RunResult as RunResult
 from ._engine import Status as Status
+from ._onset import GrowthRate as GrowthRate
+from ._onset import Onset as Onset
+from ._onset import growth_rate as growth_rate
+from ._onset import onset_speed as onset_speed
 from ._registry import ENGINES as ENGINES
 from ._registry import make_engine as make_engine
 from ._schallamach_turner import SchallamachTurner as SchallamachTurner
@@ -18,11 +22,15 @@ from ._tyre import tyre_model as tyre_model
 __all__ = [
     "ENGINES",
     "Engine",
+    "GrowthRate",
+    "Onset",
     "RunResult",
     "SchallamachTurner",
     "Status",
     "TYRE_MODELS",
     "TyreModel",
+    "growth_rate",
     "make_engine",
+    "onset_speed",
     "tyre_model",
 ]

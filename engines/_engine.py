@@ -111,8 +111,14 @@ class Engine:
         *,
         sample_step: float = 0.01,
         budget_s: float = 300.0,
+        outputs: bool = True,
     ) -> RunResult:
-        """Simulate ``duration`` seconds at forward speed ``speed`` from ``initial_state``."""
+        """Simulate ``duration`` seconds at forward speed ``speed`` from ``initial_state``.
+
+        ``sample_step`` [s] spaces the returned samples; ``budget_s`` is the wall-clock budget;
+        ``outputs=False`` skips the tyre and drive-force outputs (their arrays are then empty,
+        shape (0, n_tyres) and (0,)), for runs that only need the states.
+        """
         if not speed > 0:
             raise ValueError(f"speed must be > 0 m/s, got {speed!r}")
         if not duration > 0:
@@ -126,7 +132,11 @@ class Engine:
             float(speed), state, float(duration), samples, budget_s
         )
         wall = time.perf_counter() - start
-        slip, forces, drive = self._outputs(float(speed), states)
+        if outputs:
+            slip, forces, drive = self._outputs(float(speed), states)
+        else:
+            n_tyres = len(self.vehicle_tyres())
+            slip, forces, drive = np.zeros((0, n_tyres)), np.zeros((0, n_tyres)), np.zeros(0)
         arrays = [np.asarray(a, dtype=float) for a in (times, states, slip, forces, drive)]
         for a in arrays:
             a.setflags(write=False)

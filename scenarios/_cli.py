@@ -220,6 +220,112 @@ def _predict(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _disturbance(texts: list[str] | None, states: tuple[str, ...]):
+    import numpy as np
+
+    initial = np.zeros(len(states))
+    for text in texts or ["dphi_1=0.01"]:
+        name, _, value = text.partition("=")
+        if name not in states:
+            raise InvalidInputError(
+                f"--disturbance {text}: unknown state {name!r}; valid states: {', '.join(states)}"
+            )
+        try:
+            initial[states.index(name)] = float(value)
+        except ValueError:
+            raise InvalidInputError(
+                f"--disturbance {text}: expected STATE=NUMBER, e.g. dphi_1=0.01"
+            ) from None
+    return initial
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    vehicle = load_vehicle(args.file)
+    engine = _engine(args.engine, vehicle)
+    initial = _disturbance(args.disturbance, engine.state_names)
+    result = engine.run(args.speed, initial, args.duration)
+    peaks = {
+        name: float(np.max(np.abs(result.state(name))))
+        for name in engine.state_names
+        if name.startswith("phi_")
+    }
+    if args.json:
+        document = {
+            "vehicle": vehicle.name,
+            "engine": result.engine,
+            "speed_mps": result.speed_mps,
+            "status": result.status.value,
+            "message": result.message,
+            "wall_seconds": result.wall_seconds,
+            "cost": result.cost,
+            "states": list(result.states),
+            "t": result.t.tolist(),
+            "x": result.x.tolist(),
+            "max_articulation_rad": peaks,
+        }
+        print(json.dumps(document))
+    else:
+        print(
+            f"{vehicle.name}: {result.engine} at {result.speed_mps:g} m/s for {args.duration:g} s: "
+            f"{result.status.value}"
+        )
+        print(f"  {result.message}; {result.wall_seconds:.3f} s wall, {result.cost}")
+        for name, peak in peaks.items():
+            print(f"  max |{name}| = {peak:.6g} rad, final {result.state(name)[-1]:+.6g} rad")
+    return (
+        EXIT_OK
+        if result.status.value == "completed"
+        else EXIT_INTERNAL_ERROR
+        if result.status.value == "failed"
+        else EXIT_OK
+    )
+
+
+def _engine(name: str, vehicle):
+    from combistab.engines import make_engine
+
+    try:
+        return make_engine(name, vehicle)
+    except ValueError as error:
+        raise InvalidInputError(f"--engine {name}: {error}") from None
+
+
+def _onset(args: argparse.Namespace) -> int:
+    from combistab.derive import predict
+    from combistab.engines import onset_speed
+
+    vehicle = load_vehicle(args.file)
+    prediction = predict(vehicle, order=3)
+    predicted = prediction.critical.speed_mps
+    if predicted is None:
+        raise InvalidInputError(
+            f"{args.file}: no critical speed predicted in {prediction.critical.speed_range_mps} m/s"
+        )
+    onset = onset_speed(_engine(args.engine, vehicle), predicted)
+    document = {
+        "vehicle": vehicle.name,
+        "engine": onset.engine,
+        "onset_speed_mps": onset.onset_speed_mps,
+        "uncertainty_mps": onset.uncertainty_mps,
+        "predicted_speed_mps": predicted,
+        "relative_difference": (onset.onset_speed_mps - predicted) / predicted,
+        "sigma_samples": [{"speed_mps": v, "sigma_per_s": s} for v, s in onset.samples],
+    }
+    if args.json:
+        print(json.dumps(document, indent=2))
+    else:
+        print(
+            f"{vehicle.name}: {onset.engine} onset at {onset.onset_speed_mps:.6f} "
+            f"+- {onset.uncertainty_mps:.2g} m/s; "
+            f"predicted V_c = {predicted:.6f} m/s; relative difference {document['relative_difference']:+.2e}"
+        )
+        for v, s in onset.samples:
+            print(f"  sigma({v:.6f} m/s) = {s:+.6e} 1/s")
+    return EXIT_OK
+
+
 def _vehicles(args: argparse.Namespace) -> int:
     for stem, path in bundled_vehicles().items():
         print(f"{stem}\t{path}")
@@ -279,6 +385,26 @@ def build_parser() -> argparse.ArgumentParser:
     )
     predict.add_argument("--json", action="store_true", help="print the JSON document")
     predict.set_defaults(run=_predict)
+
+    simulate = commands.add_parser("simulate", help="one time-domain run in an engine")
+    simulate.add_argument("file", metavar="VEHICLE", help="vehicle file (TOML)")
+    simulate.add_argument("--engine", default="native", help="engine name (default native)")
+    simulate.add_argument("--speed", type=float, required=True, help="forward speed [m/s]")
+    simulate.add_argument("--duration", type=float, default=60.0, help="simulated time [s] (default 60)")
+    simulate.add_argument(
+        "--disturbance",
+        action="append",
+        metavar="STATE=VALUE",
+        help="initial state value, repeatable (e.g. phi_1=0.05, dphi_1=0.01, v=0.1); default dphi_1=0.01",
+    )
+    simulate.add_argument("--json", action="store_true", help="print the run as JSON")
+    simulate.set_defaults(run=_simulate)
+
+    onset = commands.add_parser("onset", help="simulated onset speed (growth rate of small disturbances = 0)")
+    onset.add_argument("file", metavar="VEHICLE", help="vehicle file (TOML)")
+    onset.add_argument("--engine", default="native", help="engine name (default native)")
+    onset.add_argument("--json", action="store_true", help="print the JSON document")
+    onset.set_defaults(run=_onset)
 
     vehicles = commands.add_parser("vehicles", help="list the bundled vehicle files and their paths")
     vehicles.set_defaults(run=_vehicles)

@@ -90,3 +90,78 @@ def test_truncated_engine_agrees_for_small_and_departs_for_large_disturbances(na
     trunc_large = truncated.run(20.0, large, 3.0, sample_step=0.1)
     # At 0.3 rad/s the truncation is visible: more than 1 % of the peak.
     assert np.max(np.abs(trunc_large.x - full_large.x)) > 1e-2 * np.max(np.abs(full_large.x))
+
+
+@pytest.mark.parametrize("name", ["native", "truncated"])
+def test_onset_speed_equals_the_predicted_critical_speed(name, vehicle):
+    from combistab.derive import predict
+    from combistab.engines import onset_speed
+
+    predicted = predict(vehicle, order=3).critical.speed_mps
+    onset = onset_speed(make_engine(name, vehicle), predicted)
+    # The bound is 0.1 %; the estimate must also sit within three of its own stated
+    # uncertainties (fit error of sigma / (d sigma/dV) plus the bracket), measured ~4e-5 m/s.
+    assert abs(onset.onset_speed_mps - predicted) <= 1e-3 * predicted
+    assert abs(onset.onset_speed_mps - predicted) <= 3 * onset.uncertainty_mps
+    assert onset.uncertainty_mps < 1e-3
+    speeds = [v for v, _ in onset.samples]
+    sigmas = [s for _, s in onset.samples]
+    assert min(speeds) < onset.onset_speed_mps < max(speeds) and min(sigmas) < 0 < max(sigmas)
+
+
+def test_growth_rate_equals_the_critical_eigenvalue(native, vehicle):
+    from combistab.engines import growth_rate
+
+    derivation = derive(vehicle, order=3)
+    p = vehicle_parameter_vector(derivation, vehicle)
+    for speed in (22.0, 24.0, 26.0):
+        rate = growth_rate(native.run(speed, [0.0, 0.0, 0.0, 1e-4], 60.0, outputs=False))
+        eigenvalues = np.linalg.eigvals(derivation.truncated.linear(speed, p))
+        critical = max(eigenvalues, key=lambda lam: lam.real if lam.imag > 0 else -np.inf)
+        # The 1e-4 1/s: peaks after 10 s, when the faster modes (Re < -2.8 1/s) have
+        # decayed by e^-28; the nonlinear share at 1e-4 rad/s is ~1e-8 relative.
+        assert rate.sigma_per_s == pytest.approx(critical.real, abs=1e-4)
+
+
+def test_cli_simulate_and_onset(tmp_path):
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "COMBISTAB_CACHE": str(tmp_path)}
+    base = [sys.executable, "-m", "combistab.scenarios"]
+    run = subprocess.run(
+        [
+            *base,
+            "simulate",
+            str(bundled_vehicle()),
+            "--speed",
+            "22",
+            "--duration",
+            "5",
+            "--disturbance",
+            "phi_1=0.05",
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
+    assert run.returncode == 0, run.stderr
+    document = json.loads(run.stdout)
+    assert document["status"] == "completed" and len(document["t"]) == 501
+    assert document["x"][0] == [0.05, 0.0, 0.0, 0.0]
+    bad = subprocess.run(
+        [*base, "simulate", str(bundled_vehicle()), "--speed", "22", "--disturbance", "psi=1"],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
+    assert bad.returncode == 2 and "unknown state 'psi'; valid states: phi_1, v, r, dphi_1" in bad.stderr
+    onset = subprocess.run(
+        [*base, "onset", str(bundled_vehicle()), "--json"], capture_output=True, text=True, env=env
+    )
+    assert onset.returncode == 0, onset.stderr
+    result = json.loads(onset.stdout)
+    assert abs(result["relative_difference"]) < 1e-3 and result["engine"] == "native"
