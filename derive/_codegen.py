@@ -298,13 +298,15 @@ def full_source(equations: KaneEquations, digest: str) -> str:
         f"    J[{n_q}:, :] = np.linalg.solve(M, dF)",
         "    return J",
     ]
-    tyre_lines = unpack + emit(slip_pairs) + emit(force_pairs)
+    # Both output functions start from the slips and tyre forces of the state.
+    outputs_prefix = unpack + emit(slip_pairs) + emit(force_pairs)
+    tyre_lines = list(outputs_prefix)
     tyre_lines.append(
         f"    return np.array([{', '.join(map(str, slips))}], dtype=dtype), "
         f"np.array([{', '.join(map(str, forces))}], dtype=dtype)"
     )
     drive = equations.drive_force.subs(dict(zip(equations.tyre_forces_symbols, forces, strict=True)))
-    drive_lines = unpack + emit(slip_pairs) + emit(force_pairs)
+    drive_lines = list(outputs_prefix)
     drive_lines.append(f"    _rates = rhs(y, V, p)[{n_q}:]")
     drive_lines += [f"    {r} = _rates[{j}]" for j, r in enumerate(equations.accelerations)]
     drive_lines += emit([("D", drive)])

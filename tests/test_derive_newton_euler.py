@@ -34,23 +34,11 @@ def newton_euler_solution(state, speed, p):
     omega_b = r + dphi
     cos, sin = math.cos(phi), math.sin(phi)
     # Tyre forces: tractor wheels at (x, +-w/2) in the tractor frame, trailer wheels in its own.
-    tractor_force, tractor_moment = 0.0, 0.0
-    for k in (0, 1):
-        x, w = p[f"x_0_{k}"], p[f"w_0_{k}"]
-        for y in (w / 2, -w / 2):
-            tan_slip = (v + r * x) / (speed - r * y)
-            s = TYRE.lateral_force(tan_slip, p[f"Q_0_{k}"], p[f"C_0_{k}"], p[f"mu_0_{k}"])
-            tractor_force += s
-            tractor_moment += x * s
-    hitch_along_b1 = speed * cos + (v + r * h) * sin
-    hitch_along_b2 = -speed * sin + (v + r * h) * cos
-    trailer_force, trailer_moment = 0.0, 0.0
-    x, w = p["x_1_0"], p["w_1_0"]
-    for y in (w / 2, -w / 2):
-        tan_slip = (hitch_along_b2 + omega_b * x) / (hitch_along_b1 - omega_b * y)
-        s = TYRE.lateral_force(tan_slip, p["Q_1_0"], p["C_1_0"], p["mu_1_0"])
-        trailer_force += s
-        trailer_moment += (x - c) * s  # about the trailer's mass centre
+    forces = newton_euler_outputs(state, speed, p)
+    tractor_force = sum(forces[:4])
+    tractor_moment = sum(p[f"x_0_{k}"] * s for k, s in zip((0, 0, 1, 1), forces[:4], strict=True))
+    trailer_force = sum(forces[4:])
+    trailer_moment = (p["x_1_0"] - c) * trailer_force  # about the trailer's mass centre
     m_a, m_b, i_a, i_b = p["m_0"], p["m_1"], p["I_0"], p["I_1"]
     # Unknowns z = (v', r', phi'', D, Hx, Hy); H acts on the trailer, -H on the tractor.
     matrix = np.zeros((6, 6))
@@ -120,7 +108,7 @@ def test_newton_euler_reference_is_not_trivially_equal():
 
 
 def newton_euler_outputs(state, speed, p):
-    """(drive force D [N], tyre forces [N] in model order) of the hand-written model."""
+    """Tyre forces [N] of the hand-written model, in model order (tractor L, R per axle, trailer)."""
     phi, v, r, dphi = state
     forces = []
     for k in (0, 1):
