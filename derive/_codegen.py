@@ -339,16 +339,12 @@ def full_source(equations: KaneEquations, digest: str) -> str:
     )
 
 
-class _CPrinter(C99CodePrinter):
-    pass
-
-
 def c_source(equations: KaneEquations, digest: str) -> str:
     """C source of the full equations for AUTO-07p (see the module docstring)."""
     states = equations.states
     n_q = len(equations.coordinates)
     n_u, slips, forces, _, law = _full_expressions(equations)
-    printer = _CPrinter()
+    printer = C99CodePrinter()
     lines = [f"    const double {s} = y[{i}];" for i, s in enumerate(states)]
     lines += [f"    const double {s} = p[{i}];" for i, s in enumerate(equations.parameters)]
     lines += [f"    double M[{n_u}][{n_u}], F[{n_u}];"]

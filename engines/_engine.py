@@ -94,12 +94,12 @@ class Engine:
 
     name = "engine"
 
-    def __init__(self, vehicle, *, order: int | None = None):
+    def __init__(self, vehicle):
         from combistab.derive import derive, vehicle_parameter_vector
 
         self.vehicle = vehicle
         # Outputs (slip, tyre forces, drive force) come from the generated full equations.
-        self._outputs_derivation = derive(vehicle, order=order or 3)
+        self._outputs_derivation = derive(vehicle, order=3)
         self._parameters = vehicle_parameter_vector(self._outputs_derivation, vehicle)
         self.state_names = tuple(self._outputs_derivation.states)
 

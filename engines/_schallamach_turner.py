@@ -66,7 +66,7 @@ class SchallamachTurner:
             Friction level, > 0.
         """
         m = math_for(tan_slip, load_N, cornering_stiffness_N_per_rad, mu)
-        k = m.pi * cornering_stiffness_N_per_rad / (4 * mu * load_N)
+        k = self.stiffness_ratio(load_N, cornering_stiffness_N_per_rad, mu)
         theta = m.atan(k * tan_slip)
         return -(mu * load_N / m.pi) * (m.sin(2 * theta) + 2 * theta)
 
@@ -81,7 +81,7 @@ class SchallamachTurner:
         """
         _check_order(order)
         m = math_for(load_N, cornering_stiffness_N_per_rad, mu)
-        k = m.pi * cornering_stiffness_N_per_rad / (4 * mu * load_N)
+        k = self.stiffness_ratio(load_N, cornering_stiffness_N_per_rad, mu)
         if m.name == "sympy":
             import sympy
 

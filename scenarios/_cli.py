@@ -274,13 +274,8 @@ def _simulate(args: argparse.Namespace) -> int:
         print(f"  {result.message}; {result.wall_seconds:.3f} s wall, {result.cost}")
         for name, peak in peaks.items():
             print(f"  max |{name}| = {peak:.6g} rad, final {result.state(name)[-1]:+.6g} rad")
-    return (
-        EXIT_OK
-        if result.status.value == "completed"
-        else EXIT_INTERNAL_ERROR
-        if result.status.value == "failed"
-        else EXIT_OK
-    )
+    # A diverged or timed-out run is a result, not an error; an integrator failure is one.
+    return EXIT_INTERNAL_ERROR if result.status.value == "failed" else EXIT_OK
 
 
 def _engine(name: str, vehicle):
