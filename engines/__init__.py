@@ -1,8 +1,8 @@
 """Time-domain engines for combination vehicles, and the one tyre plug-in they all share.
 
-``make_engine(name, vehicle)`` builds an engine from ``ENGINES``: so far ``native`` (SciPy on the
-generated full equations) and ``truncated`` (the order-3/5 truncated form); Exudyn and MuJoCo
-follow. Every engine and ``derive/`` use the same registered tyre model.
+``make_engine(name, vehicle)`` builds an engine from ``ENGINES``: ``native`` (SciPy on the
+generated full equations), ``truncated`` (the order-3/5 truncated form), ``exudyn`` and
+``mujoco`` (each built from the vehicle file and the tyre plug-in alone). Every engine and ``derive/`` use the same registered tyre model.
 """
 
 from ._engine import Engine as Engine
@@ -12,6 +12,7 @@ from ._onset import GrowthRate as GrowthRate
 from ._onset import Onset as Onset
 from ._onset import growth_rate as growth_rate
 from ._onset import onset_speed as onset_speed
+from ._registry import CROSS_CHECK_ENGINES as CROSS_CHECK_ENGINES
 from ._registry import ENGINES as ENGINES
 from ._registry import make_engine as make_engine
 from ._schallamach_turner import SchallamachTurner as SchallamachTurner
@@ -20,6 +21,7 @@ from ._tyre import TyreModel as TyreModel
 from ._tyre import tyre_model as tyre_model
 
 __all__ = [
+    "CROSS_CHECK_ENGINES",
     "ENGINES",
     "Engine",
     "GrowthRate",

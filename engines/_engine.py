@@ -13,8 +13,9 @@ Contract for implementers (a subclass of :class:`Engine`):
    range: an articulation angle past ``jackknife_rad``, a wheel whose longitudinal velocity is
    no longer positive (slip angle past 90 degrees), or a non-finite state; and with
    ``Status.TIMEOUT`` when the wall-clock budget is spent.
-4. Tyre forces, slip angles and the drive force are filled in by :meth:`Engine.run` from the
-   states, through :meth:`_outputs` (each engine may override it with its own values).
+4. ``_outputs(speed, states)`` returns the slip angles, tyre forces and drive force at the
+   sampled states, computed by the engine itself (its own kinematics and constraint force with
+   the shared tyre plug-in), so that no engine borrows another's equations.
 
 :meth:`Engine.run` checks the arguments, calls ``_run_impl`` and returns a frozen
 :class:`RunResult`.
@@ -80,6 +81,12 @@ class RunResult:
             raise ValueError(f"Invalid state {name!r}. Valid names: {list(self.states)}") from None
 
 
+def state_names(n_units: int) -> tuple[str, ...]:
+    """The common state order for a chain of ``n_units`` units (as derive/ names them)."""
+    articulations = range(1, n_units)
+    return (*(f"phi_{i}" for i in articulations), "v", "r", *(f"dphi_{i}" for i in articulations))
+
+
 def _check_state(initial_state, n: int) -> np.ndarray:
     state = np.asarray(initial_state, dtype=float)
     if state.shape != (n,):
@@ -95,13 +102,8 @@ class Engine:
     name = "engine"
 
     def __init__(self, vehicle):
-        from combistab.derive import derive, vehicle_parameter_vector
-
         self.vehicle = vehicle
-        # Outputs (slip, tyre forces, drive force) come from the generated full equations.
-        self._outputs_derivation = derive(vehicle, order=3)
-        self._parameters = vehicle_parameter_vector(self._outputs_derivation, vehicle)
-        self.state_names = tuple(self._outputs_derivation.states)
+        self.state_names = state_names(len(vehicle.units))
 
     def run(
         self,
@@ -160,20 +162,7 @@ class Engine:
 
     def _outputs(self, speed: float, states: np.ndarray):
         """(slip angle (n_t, n_tyres) [rad], tyre force (n_t, n_tyres) [N], drive force (n_t,) [N])."""
-        full = self._outputs_derivation.full
-        slips, forces, drive = [], [], []
-        for y in states:
-            tan_slip, force = full.tyre_outputs(y, speed, self._parameters)
-            slips.append(np.arctan(tan_slip))
-            forces.append(force)
-            drive.append(full.drive_force(y, speed, self._parameters))
-        n_tyres = len(self.vehicle_tyres())
-        shape = (0, n_tyres)
-        return (
-            np.array(slips).reshape(-1, n_tyres) if slips else np.zeros(shape),
-            np.array(forces).reshape(-1, n_tyres) if forces else np.zeros(shape),
-            np.array(drive),
-        )
+        raise NotImplementedError
 
     def vehicle_tyres(self) -> list[str]:
         """Names of the lumped wheels, in output order: '<unit>.axle<k>.<L|R>'."""

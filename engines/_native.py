@@ -27,12 +27,18 @@ class NativeEngine(Engine):
     name = "native"
 
     def __init__(self, vehicle, *, method: str = "DOP853", rtol: float = 1e-10, atol: float = 1e-12):
+        from combistab.derive import derive, vehicle_parameter_vector
+
         super().__init__(vehicle)
         self.method, self.rtol, self.atol = method, rtol, atol
+        self._derivation = derive(vehicle, order=3)
+        self._parameters = vehicle_parameter_vector(self._derivation, vehicle)
+        if tuple(self._derivation.states) != self.state_names:
+            raise AssertionError(f"derive/ states {self._derivation.states} differ from {self.state_names}")
         self._articulation = range(len(vehicle.units) - 1)
 
     def _field(self, speed: float):
-        full, p = self._outputs_derivation.full, self._parameters
+        full, p = self._derivation.full, self._parameters
         return lambda y: full.rhs(y, speed, p)
 
     def _run_impl(self, speed, initial_state, duration, sample_times, budget_s):
@@ -76,6 +82,17 @@ class NativeEngine(Engine):
             return times, states, Status.DIVERGED, "the state became non-finite", calls
         return times, states, Status.COMPLETED, "", calls
 
+    def _outputs(self, speed: float, states: np.ndarray):
+        """Slip, tyre forces and drive force from the generated full equations."""
+        full = self._derivation.full
+        n_tyres = len(self.vehicle_tyres())
+        slips, forces, drive = np.zeros((len(states), n_tyres)), np.zeros((len(states), n_tyres)), np.zeros(len(states))
+        for j, y in enumerate(states):
+            tan_slip, force = full.tyre_outputs(y, speed, self._parameters)
+            slips[j], forces[j] = np.arctan(tan_slip), force
+            drive[j] = full.drive_force(y, speed, self._parameters)
+        return slips, forces, drive
+
     @staticmethod
     def _jackknife_event(index: int):
         def event(t, y):
@@ -85,7 +102,7 @@ class NativeEngine(Engine):
         return event
 
     def _rolling_event(self, speed: float):
-        full, p = self._outputs_derivation.full, self._parameters
+        full, p = self._derivation.full, self._parameters
 
         def event(t, y):
             # cos(slip) of the worst wheel > 0 while every wheel rolls forward.

@@ -21,8 +21,8 @@ def native(vehicle):
 
 
 def test_registry_lists_valid_names(vehicle):
-    assert sorted(ENGINES) == ["native", "truncated"]
-    with pytest.raises(ValueError, match=r"Invalid engine 'bullet'\. Valid names: \['native', 'truncated'\]"):
+    assert sorted(ENGINES) == ["exudyn", "mujoco", "native", "truncated"]
+    with pytest.raises(ValueError, match=r"Invalid engine 'bullet'\. Valid names: \['exudyn', 'mujoco', 'native', 'truncated'\]"):
         make_engine("bullet", vehicle)
 
 
