@@ -8,6 +8,8 @@ truncated-series arithmetic, constants folded into generated p_i) -> generated c
 
 from ._closed_form import ClosedFormK3 as ClosedFormK3
 from ._closed_form import k3_closed_form as k3_closed_form
+from ._compiled import CompilationError as CompilationError
+from ._compiled import CompiledRHS as CompiledRHS
 from ._derivation import Derivation as Derivation
 from ._derivation import DerivationStats as DerivationStats
 from ._derivation import default_cache_dir as default_cache_dir

@@ -278,6 +278,15 @@ def _simulate(args: argparse.Namespace) -> int:
     return EXIT_INTERNAL_ERROR if result.status.value == "failed" else EXIT_OK
 
 
+def _engine_class(name: str):
+    from combistab.engines._registry import engine_class
+
+    try:
+        return engine_class(name)
+    except ValueError as error:
+        raise InvalidInputError(f"--engine {name}: {error}") from None
+
+
 def _engine(name: str, vehicle):
     from combistab.engines import make_engine
 
@@ -319,6 +328,25 @@ def _onset(args: argparse.Namespace) -> int:
         for v, s in onset.samples:
             print(f"  sigma({v:.6f} m/s) = {s:+.6e} 1/s")
     return EXIT_OK
+
+
+def _fig5(args: argparse.Namespace) -> int:
+    from ._fig5 import fig5, fig5_lines
+
+    vehicle = load_vehicle(args.file)
+    engines = tuple(args.engines.split(","))
+    for name in engines:
+        _engine_class(name)
+    try:
+        result = fig5(vehicle, lambda_mps=args.lambda_mps, engines=engines, duration_s=args.duration)
+    except ValueError as error:
+        raise InvalidInputError(str(error)) from None
+    if args.json:
+        print(json.dumps(result.document(), indent=2))
+    else:
+        print("\n".join(fig5_lines(result)))
+    # A failed engine is recorded in the output; the exit code says that something failed.
+    return EXIT_INTERNAL_ERROR if any(e.error for e in result.engines) else EXIT_OK
 
 
 def _vehicles(args: argparse.Namespace) -> int:
@@ -400,6 +428,22 @@ def build_parser() -> argparse.ArgumentParser:
     onset.add_argument("--engine", default="native", help="engine name (default native)")
     onset.add_argument("--json", action="store_true", help="print the JSON document")
     onset.set_defaults(run=_onset)
+
+    figure5 = commands.add_parser(
+        "fig5", help="Fig. 5 cases: disturbance threshold below V_c per engine vs the predicted cycle"
+    )
+    figure5.add_argument("file", metavar="VEHICLE", help="vehicle file (TOML)")
+    figure5.add_argument(
+        "--lambda", dest="lambda_mps", type=float, default=-2.0, help="V - V_c [m/s], < 0 (default -2)"
+    )
+    figure5.add_argument(
+        "--engines",
+        default="native,exudyn,mujoco",
+        help="comma-separated engines (default native,exudyn,mujoco)",
+    )
+    figure5.add_argument("--duration", type=float, default=120.0, help="length of each run [s] (default 120)")
+    figure5.add_argument("--json", action="store_true", help="print the JSON document")
+    figure5.set_defaults(run=_fig5)
 
     vehicles = commands.add_parser("vehicles", help="list the bundled vehicle files and their paths")
     vehicles.set_defaults(run=_vehicles)

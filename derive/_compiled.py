@@ -1,0 +1,109 @@
+"""The generated C model compiled to machine code and called from Python.
+
+:func:`compiled_rhs` builds ``model.so`` from a derivation's ``model.c`` (once: it is kept in the
+derivation's cache folder, written atomically so parallel runs never load a half-written
+library) and returns ``f(y, V, p) -> ydot`` with the signature of the generated ``full.rhs``.
+The call goes through ``ctypes`` with raw buffer addresses, which costs about a microsecond:
+ten times less than the generated NumPy code evaluating the same expressions.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from ._derivation import Derivation
+
+COMPILE_FLAGS = ("-O2", "-shared", "-fPIC")
+"""Flags for ``$CC`` (default ``gcc``): optimised, position-independent shared object."""
+
+
+class CompilationError(RuntimeError):
+    """The C compiler is missing or rejected the generated model."""
+
+
+def _compiler() -> str:
+    compiler = os.environ.get("CC", "gcc")
+    if shutil.which(compiler) is None:
+        raise CompilationError(
+            f"C compiler {compiler!r} not found (set $CC, or install gcc: ./setup.sh installs it); "
+            "the native engine can use the generated Python instead (rhs='python')"
+        )
+    return compiler
+
+
+def shared_library(derivation: Derivation) -> Path:
+    """Path of the derivation's compiled ``model.so``, building it when absent."""
+    library = derivation.directory / "model.so"
+    if library.exists():
+        return library
+    compiler = _compiler()
+    descriptor, staging = tempfile.mkstemp(prefix=".model-", suffix=".so", dir=derivation.directory)
+    os.close(descriptor)
+    try:
+        command = [compiler, *COMPILE_FLAGS, "-o", staging, str(derivation.directory / "model.c"), "-lm"]
+        completed = subprocess.run(command, capture_output=True, text=True)
+        if completed.returncode != 0:
+            raise CompilationError(f"{' '.join(command)} failed:\n{completed.stderr.strip()}")
+        os.replace(staging, library)
+    finally:
+        if os.path.exists(staging):
+            os.remove(staging)
+    return library
+
+
+class CompiledRHS:
+    """The full equations ``f(y, V, p) -> ydot`` in machine code (see the module docstring).
+
+    y (n_states,) and p (n_parameters,) as for the generated ``full.rhs``; real inputs only (the
+    generated Python serves complex steps). Holds the loaded library.
+    """
+
+    def __init__(self, derivation: Derivation):
+        self._function = ctypes.CDLL(str(shared_library(derivation))).combistab_rhs
+        self._function.argtypes = (ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p)
+        self._function.restype = None
+        self.n_states = len(derivation.states)
+        self.n_parameters = len(derivation.parameters)
+
+    def __call__(self, y: np.ndarray, V: float, p: np.ndarray) -> np.ndarray:
+        y = self._checked(y, self.n_states, "y")
+        p = self._checked(p, self.n_parameters, "p")
+        ydot = np.empty(self.n_states)
+        self._function(y.ctypes.data, V, p.ctypes.data, ydot.ctypes.data)
+        return ydot
+
+    def bound(self, V: float, p: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+        """``f(y) -> ydot`` at fixed V and p, through buffers whose addresses are taken once.
+
+        Taking a NumPy array's address costs about 1 us, more than the model itself; the bound
+        function copies y into its own buffer instead. Each call returns a new array.
+        """
+        state = np.zeros(self.n_states)
+        parameters = self._checked(p, self.n_parameters, "p").copy()
+        ydot = np.zeros(self.n_states)
+        function, speed = self._function, float(V)
+        addresses = (state.ctypes.data, parameters.ctypes.data, ydot.ctypes.data)
+        state_address, parameters_address, ydot_address = addresses
+
+        def rhs(y: np.ndarray) -> np.ndarray:
+            state[:] = y
+            function(state_address, speed, parameters_address, ydot_address)
+            return ydot.copy()
+
+        rhs.buffers = (state, parameters, ydot)  # keep them alive with the function
+        return rhs
+
+    @staticmethod
+    def _checked(array, n: int, name: str) -> np.ndarray:
+        array = np.ascontiguousarray(array, dtype=np.float64)
+        if array.shape != (n,):
+            raise ValueError(f"{name} must have shape ({n},), got {array.shape}")
+        return array

@@ -1,0 +1,254 @@
+"""The paper's Fig. 5 cases: disturbances below the critical speed that decay or grow.
+
+At V = V_c + lambda (lambda < 0, the stable side of a subcritical Hopf point) the straight-line
+motion is stable but an unstable limit cycle surrounds it. For every engine:
+
+1. the threshold amplitude of phi_1 along the critical eigenvector is bisected
+   (:func:`combistab.engines.disturbance_threshold`);
+2. three cases are run: (a) a small disturbance (``small_fraction`` of the threshold), which
+   decays; (b) and (c) just below and just above the threshold (by ``margin``), which decay and
+   grow respectively.
+
+The thresholds are compared with the predicted unstable-cycle amplitude of phi_1 at order 3 and
+order 5 (:func:`combistab.derive.predict`), and with the amplitude of that cycle computed by
+shooting on the full nonlinear equations (the exact value the predictions approximate).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._vehicle import Vehicle
+
+
+@dataclass(frozen=True)
+class Fig5Case:
+    """One demonstration run: its label, start amplitude [rad], outcome and when it was decided."""
+
+    label: str
+    amplitude_rad: float
+    outcome: str
+    decided_at_s: float
+    max_phi_rad: float
+    status: str
+
+
+@dataclass(frozen=True)
+class Fig5Engine:
+    """One engine's threshold and cases; ``error`` is set (and the rest empty) if it failed."""
+
+    engine: str
+    threshold: object | None = None
+    cases: list[Fig5Case] = field(default_factory=list)
+    runs: dict = field(default_factory=dict, repr=False)
+    wall_seconds: float = 0.0
+    error: str | None = None
+
+
+@dataclass(frozen=True)
+class Fig5Result:
+    """The Fig. 5 study of one vehicle (see the module docstring)."""
+
+    vehicle: str
+    critical_speed_mps: float
+    lambda_mps: float
+    speed_mps: float
+    kind: str
+    predicted_order3_rad: float | None
+    predicted_order5_rad: float | None
+    cycle_rad: float | None
+    cycle_error: str | None
+    engines: list[Fig5Engine]
+
+    def document(self) -> dict:
+        """A JSON-ready summary (no time histories)."""
+
+        def relative(value):
+            return {
+                name: (value - truth) / truth if truth and value == value else None
+                for name, truth in (
+                    ("order3", self.predicted_order3_rad),
+                    ("order5", self.predicted_order5_rad),
+                    ("shooting", self.cycle_rad),
+                )
+            }
+
+        engines = []
+        for e in self.engines:
+            entry = {"engine": e.engine, "error": e.error, "wall_seconds": e.wall_seconds}
+            if e.threshold is not None:
+                t = e.threshold
+                entry |= {
+                    "threshold_rad": t.threshold_rad,
+                    "decays_rad": t.decays_rad,
+                    "grows_rad": t.grows_rad,
+                    "converged": t.converged,
+                    "relative_difference": relative(t.threshold_rad),
+                    "bisection_runs": [vars(r) for r in t.runs],
+                    "cases": [vars(c) for c in e.cases],
+                }
+            engines.append(entry)
+        return {
+            "vehicle": self.vehicle,
+            "critical_speed_mps": self.critical_speed_mps,
+            "lambda_mps": self.lambda_mps,
+            "speed_mps": self.speed_mps,
+            "kind": self.kind,
+            "predicted_unstable_cycle_rad": {
+                "order3": self.predicted_order3_rad,
+                "order5": self.predicted_order5_rad,
+            },
+            "shooting_cycle_rad": self.cycle_rad,
+            "shooting_error": self.cycle_error,
+            "engines": engines,
+        }
+
+
+def _unstable_cycle_amplitude(prediction, speed: float, name: str) -> float | None:
+    """phi_1 amplitude of the smallest predicted cycle at ``speed`` (the unstable one), or None."""
+    branches = prediction.amplitudes(speed)
+    return branches[0][name] if branches else None
+
+
+def _shooting_cycle(derivation, parameters, speed: float, guess_rad: float) -> float:
+    """phi_1 amplitude of the periodic orbit of the full equations nearest ``guess_rad``."""
+    from combistab.derive import CompiledRHS, TruncatedSystem
+    from combistab.engines import critical_mode, periodic_orbit
+
+    value, vector = critical_mode(TruncatedSystem(derivation, parameters).linear(speed))
+    # y(t) = a Re(vector exp(i omega t)) crosses phi_1 = 0 upwards (the shooting section) at
+    # omega t = -pi/2, where y = a Im(vector).
+    start = guess_rad * np.imag(vector)
+    orbit = periodic_orbit(CompiledRHS(derivation).bound(speed, parameters), start, 2 * np.pi / value.imag)
+    return float(orbit.amplitude[0])
+
+
+def fig5(
+    vehicle: Vehicle,
+    *,
+    lambda_mps: float = -2.0,
+    engines: tuple[str, ...] = ("native", "exudyn", "mujoco"),
+    duration_s: float = 120.0,
+    rtol: float = 2e-3,
+    small_fraction: float = 0.2,
+    margin: float = 0.02,
+) -> Fig5Result:
+    """Run the Fig. 5 study (see the module docstring); an engine that fails is recorded, not raised."""
+    from combistab.derive import TruncatedSystem, derive, predict, vehicle_parameter_vector
+    from combistab.engines import classify, critical_direction, disturbance_threshold, make_engine
+
+    if not lambda_mps < 0:
+        raise ValueError(f"lambda must be < 0 m/s (the stable side of V_c), got {lambda_mps!r}")
+    order3, order5 = predict(vehicle, order=3), predict(vehicle, order=5)
+    critical = order3.critical.speed_mps
+    if critical is None or order3.kind != "subcritical":
+        raise ValueError(
+            f"{vehicle.source}: Fig. 5 needs a subcritical Hopf point; this vehicle's is "
+            f"{order3.kind or 'absent'} (no unstable cycle below V_c)"
+        )
+    speed = critical + lambda_mps
+    name = vehicle.units[1].name
+    predicted3 = _unstable_cycle_amplitude(order3, speed, name)
+    predicted5 = _unstable_cycle_amplitude(order5, speed, name)
+    derivation = derive(vehicle, order=3)
+    parameters = vehicle_parameter_vector(derivation, vehicle)
+    direction = critical_direction(TruncatedSystem(derivation, parameters).linear(speed))
+    guess = predicted5 or predicted3
+    try:
+        cycle, cycle_error = _shooting_cycle(derivation, parameters, speed, guess), None
+    except Exception as error:  # noqa: BLE001 - recorded in the result: the engines still run
+        cycle, cycle_error = None, f"{type(error).__name__}: {error}"
+
+    results = []
+    for engine_name in engines:
+        start = time.perf_counter()
+        try:
+            engine = make_engine(engine_name, vehicle)
+            threshold = disturbance_threshold(
+                engine, speed, direction, guess, duration_s=duration_s, rtol=rtol
+            )
+            cases, runs = [], {}
+            width = threshold.relative_width if threshold.converged else margin
+            for label, factor in (
+                ("a", small_fraction),
+                ("b", 1 - max(margin, width)),
+                ("c", 1 + max(margin, width)),
+            ):
+                amplitude = factor * threshold.threshold_rad
+                run = engine.run(speed, amplitude * direction, duration_s)
+                outcome, when = classify(run, amplitude)
+                cases.append(
+                    Fig5Case(
+                        label,
+                        amplitude,
+                        outcome,
+                        when,
+                        float(np.max(np.abs(run.state("phi_1")))),
+                        run.status.value,
+                    )
+                )
+                runs[label] = run
+            results.append(Fig5Engine(engine_name, threshold, cases, runs, time.perf_counter() - start))
+        except Exception as error:  # noqa: BLE001 - one engine failing must not lose the others
+            results.append(
+                Fig5Engine(
+                    engine_name,
+                    wall_seconds=time.perf_counter() - start,
+                    error=f"{type(error).__name__}: {error}",
+                )
+            )
+    return Fig5Result(
+        vehicle=vehicle.name,
+        critical_speed_mps=critical,
+        lambda_mps=lambda_mps,
+        speed_mps=speed,
+        kind=order3.kind,
+        predicted_order3_rad=predicted3,
+        predicted_order5_rad=predicted5,
+        cycle_rad=cycle,
+        cycle_error=cycle_error,
+        engines=results,
+    )
+
+
+def fig5_lines(result: Fig5Result) -> list[str]:
+    """The study as text: the predictions, then one block per engine."""
+
+    def rad(value):
+        return "n/a" if value is None else f"{value:.6f} rad"
+
+    lines = [
+        f"{result.vehicle}: Fig. 5 cases at V = V_c {result.lambda_mps:+g} = {result.speed_mps:.6f} m/s "
+        f"(V_c = {result.critical_speed_mps:.6f} m/s, {result.kind})",
+        f"  unstable limit cycle, amplitude of phi_1: predicted order 3 {rad(result.predicted_order3_rad)}, "
+        f"order 5 {rad(result.predicted_order5_rad)}; shooting on the full equations "
+        + (rad(result.cycle_rad) if result.cycle_error is None else f"failed ({result.cycle_error})"),
+    ]
+    truths = (
+        ("order 3", result.predicted_order3_rad),
+        ("order 5", result.predicted_order5_rad),
+        ("shooting", result.cycle_rad),
+    )
+    for e in result.engines:
+        if e.error is not None:
+            lines.append(f"  {e.engine}: failed: {e.error}")
+            continue
+        t = e.threshold
+        versus = ", ".join(
+            f"{name} {(t.threshold_rad - truth) / truth:+.2%}" for name, truth in truths if truth is not None
+        )
+        state = "" if t.converged else " (NOT converged: see the runs in --json)"
+        lines.append(
+            f"  {e.engine}: threshold {t.threshold_rad:.6f} rad "
+            f"in [{t.decays_rad:.6f}, {t.grows_rad:.6f}]{state}; vs {versus}; "
+            f"{len(t.runs)} bisection runs, {e.wall_seconds:.1f} s"
+        )
+        for c in e.cases:
+            lines.append(
+                f"    ({c.label}) start {c.amplitude_rad:.6f} rad: {c.outcome} "
+                f"(decided at {c.decided_at_s:.1f} s; max |phi_1| {c.max_phi_rad:.4f} rad; run {c.status})"
+            )
+    return lines
