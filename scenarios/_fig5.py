@@ -142,13 +142,14 @@ def fig5(
 
     if not lambda_mps < 0:
         raise ValueError(f"lambda must be < 0 m/s (the stable side of V_c), got {lambda_mps!r}")
-    order3, order5 = predict(vehicle, order=3), predict(vehicle, order=5)
+    order3 = predict(vehicle, order=3)
     critical = order3.critical.speed_mps
     if critical is None or order3.kind != "subcritical":
         raise ValueError(
             f"{vehicle.source}: Fig. 5 needs a subcritical Hopf point; this vehicle's is "
             f"{order3.kind or 'absent'} (no unstable cycle below V_c)"
         )
+    order5 = predict(vehicle, order=5)
     speed = critical + lambda_mps
     name = vehicle.units[1].name
     predicted3 = _unstable_cycle_amplitude(order3, speed, name)

@@ -1,0 +1,155 @@
+"""The disturbance threshold (Fig. 5): an analytic normal form, then the default vehicle."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from combistab.engines import (
+    Engine,
+    RunResult,
+    Status,
+    classify,
+    critical_mode,
+    disturbance_threshold,
+)
+from combistab.scenarios import bundled_vehicle, load_vehicle
+from combistab.scenarios._fig5 import fig5, fig5_lines
+from scipy.integrate import solve_ivp
+
+
+class NormalFormEngine(Engine):
+    """x + i y = z, z' = (nu + i omega) z + |z|^2 z: an unstable cycle at |z| = sqrt(-nu) (nu < 0).
+
+    Starting on the ray z = a, runs with a < sqrt(-nu) decay and runs with a > sqrt(-nu) blow up
+    (|z|' = nu |z| + |z|^3, independent of the phase): the threshold is sqrt(-nu) exactly.
+    """
+
+    name = "normal-form"
+
+    def __init__(self, nu: float, omega: float = 1.7):
+        self.vehicle = None
+        self.state_names = ("phi_1", "y")
+        self.nu, self.omega = nu, omega
+
+    def _run_impl(self, speed, initial_state, duration, sample_times, budget_s):
+        def rhs(t, s):
+            x, y = s
+            r2 = x * x + y * y
+            return [self.nu * x - self.omega * y + r2 * x, self.omega * x + self.nu * y + r2 * y]
+
+        def escape(t, s):
+            return 2.0 - np.hypot(*s)
+
+        escape.terminal = True
+        solution = solve_ivp(
+            rhs, (0, duration), initial_state, t_eval=sample_times, rtol=1e-10, atol=1e-12, events=escape
+        )
+        status = Status.DIVERGED if solution.status == 1 else Status.COMPLETED
+        return solution.t, solution.y.T, status, "", {}
+
+    def _outputs(self, speed, states):
+        return np.zeros((len(states), 0)), np.zeros((len(states), 0)), np.zeros(len(states))
+
+    def vehicle_tyres(self):
+        return []
+
+
+def test_critical_mode_of_a_rotation():
+    sigma, omega = -0.3, 2.0
+    value, vector = critical_mode(np.array([[sigma, -omega], [omega, sigma]]))
+    assert value == pytest.approx(complex(sigma, omega), abs=1e-14)
+    assert vector[0] == 1
+    # x = Re(vector exp(i omega t)) solves x' = A x: A vector = value vector.
+    assert np.allclose(np.array([[sigma, -omega], [omega, sigma]]) @ vector, value * vector, atol=1e-14)
+
+
+def _result(t, phi, status=Status.COMPLETED):
+    return RunResult(
+        "test",
+        1.0,
+        ("phi_1",),
+        t,
+        phi[:, None],
+        np.zeros((len(t), 0)),
+        np.zeros((len(t), 0)),
+        np.zeros(len(t)),
+        status,
+        "",
+    )
+
+
+def test_classify_reads_the_envelope():
+    t = np.arange(0.0, 60.0, 0.01)
+    assert classify(_result(t, 0.1 * np.exp(-0.1 * t) * np.cos(2 * t)), 0.1)[0] == "decays"
+    assert classify(_result(t, 0.1 * np.exp(0.1 * t) * np.cos(2 * t)), 0.1)[0] == "grows"
+    assert classify(_result(t, 0.1 * np.cos(2 * t)), 0.1)[0] == "undecided"
+    assert classify(_result(t[:10], np.zeros(10), Status.DIVERGED), 0.1) == ("grows", t[9])
+
+
+def test_threshold_of_the_normal_form_is_exact():
+    nu = -0.09
+    engine = NormalFormEngine(nu)
+    threshold = disturbance_threshold(engine, 1.0, np.array([1.0, 0.0]), 0.2, duration_s=150.0, rtol=1e-3)
+    assert threshold.converged
+    # The bisection stops at a bracket narrower than rtol = 1e-3 relative that contains the
+    # exact threshold; 150 s runs separate starts 1e-3 apart (growth exp(2 |nu| t) = e^27).
+    assert threshold.decays_rad <= np.sqrt(-nu) <= threshold.grows_rad
+    assert threshold.relative_width <= 1e-3
+
+
+@pytest.fixture(scope="module")
+def study():
+    return fig5(load_vehicle(bundled_vehicle()), lambda_mps=-2.0, engines=("native", "bullet"))
+
+
+def test_native_threshold_matches_the_unstable_cycle(study):
+    native = study.engines[0]
+    assert native.error is None and native.threshold.converged
+    # The shooting cycle is the exact unstable cycle of the same equations. The start ray is
+    # the linear eigenvector, not the cycle's own shape, so the threshold on it differs from the
+    # cycle amplitude by the cycle's distortion, O(a^2) ~ 2.5 % at a = 0.16 rad at most; with the
+    # bisection's 0.2 % bracket, 1 % is a bound the physics, not the measurement, sets.
+    assert native.threshold.threshold_rad == pytest.approx(study.cycle_rad, rel=1e-2)
+    # The order-5 normal form adds the next term of the amplitude expansion in V_c - V, so its
+    # error is of higher order than order 3's (8 % here); 2 % allows for that next term at
+    # 2 m/s below V_c (0.6 % measured).
+    assert study.predicted_order5_rad == pytest.approx(study.cycle_rad, rel=2e-2)
+    assert abs(study.predicted_order3_rad - study.cycle_rad) > abs(
+        study.predicted_order5_rad - study.cycle_rad
+    )
+
+
+def test_fig5_cases_decay_and_grow(study):
+    cases = {c.label: c for c in study.engines[0].cases}
+    assert cases["a"].outcome == "decays" and cases["b"].outcome == "decays"
+    assert cases["c"].outcome == "grows"
+    assert cases["b"].amplitude_rad < study.engines[0].threshold.threshold_rad < cases["c"].amplitude_rad
+    lines = fig5_lines(study)
+    assert lines[0].startswith("tractor-semitrailer: Fig. 5 cases at V = V_c -2 = 22.206")
+    assert any(line.startswith("  native: threshold 0.160") for line in lines)
+
+
+def test_fig5_records_a_failing_engine_and_rejects_supercritical_vehicles(study):
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "combistab.scenarios",
+            "fig5",
+            str(bundled_vehicle("a_double")),
+            "--engines",
+            "native",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode == 2
+    assert "Fig. 5 needs a subcritical Hopf point; this vehicle's is supercritical" in run.stderr
+    assert study.engines[1].error.startswith("ValueError: Invalid engine 'bullet'")
+    document = json.loads(json.dumps(study.document()))
+    assert [e["engine"] for e in document["engines"]] == ["native", "bullet"]
+    assert document["engines"][0]["cases"][2]["outcome"] == "grows"
