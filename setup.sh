@@ -5,6 +5,9 @@
 #   ./setup.sh test        set up, then run the default (fast) test suite   [CI runs this]
 #   ./setup.sh test-slow   set up, then run the tests marked slow
 #   ./setup.sh install     set up only
+#   ./setup.sh screenshot FILE.rrd [PNG]
+#                          set up (plus a headless X server and software OpenGL), then write
+#                          the rerun viewer's own screenshot of a recording (default FILE.png)
 #
 # "Set up" is idempotent: Debian packages the project needs are installed when missing (as root,
 # or through sudo), a virtual environment is created in .venv (override with COMBISTAB_VENV), and
@@ -17,6 +20,8 @@ VENV="${COMBISTAB_VENV:-.venv}"
 PYTHON="${PYTHON:-python3}"
 # auto-07p (continuation) links its models with gfortran even for C sources.
 DEBIAN_PACKAGES=(auto-07p gfortran)
+# The rerun viewer, headless, for screenshots of recordings (only for the screenshot job).
+VIEWER_PACKAGES=(xvfb xauth libgl1-mesa-dri mesa-vulkan-drivers)
 
 say() { printf 'setup: %s\n' "$*" >&2; }
 
@@ -79,7 +84,11 @@ job="${1:-run}"
 shift || true
 case "$job" in
   run|test|test-slow|install) ;;
-  *) say "unknown job '$job'; valid jobs: run, test, test-slow, install"; exit 2 ;;
+  screenshot)
+    [ $# -ge 1 ] || { say "usage: ./setup.sh screenshot FILE.rrd [PNG]"; exit 2; }
+    DEBIAN_PACKAGES+=("${VIEWER_PACKAGES[@]}")
+    ;;
+  *) say "unknown job '$job'; valid jobs: run, test, test-slow, install, screenshot"; exit 2 ;;
 esac
 
 check_python
@@ -97,4 +106,12 @@ case "$job" in
     exit "$status"
     ;;
   install) say "ready: $VENV/bin/combistab" ;;
+  screenshot)
+    recording="$1" png="${2:-${1%.rrd}.png}"
+    [ -f "$recording" ] || { say "no such recording: $recording"; exit 2; }
+    # The viewer renders with the software rasterizer here: about 20 s.
+    xvfb-run -a -s "-screen 0 1280x800x24" "$VENV/bin/rerun" "$recording" \
+      --screenshot-to "$png" --window-size 1280x800
+    say "wrote $png"
+    ;;
 esac

@@ -246,6 +246,11 @@ def _simulate(args: argparse.Namespace) -> int:
     engine = _engine(args.engine, vehicle)
     initial = _disturbance(args.disturbance, engine.state_names)
     result = engine.run(args.speed, initial, args.duration)
+    written = []
+    if args.rrd:
+        from combistab.reports import write_run_recording
+
+        written = write_run_recording(vehicle, result, args.rrd, engine.vehicle_tyres())
     peaks = {
         name: float(np.max(np.abs(result.state(name))))
         for name in engine.state_names
@@ -264,6 +269,7 @@ def _simulate(args: argparse.Namespace) -> int:
             "t": result.t.tolist(),
             "x": result.x.tolist(),
             "max_articulation_rad": peaks,
+            "written": [str(p) for p in written],
         }
         print(json.dumps(document))
     else:
@@ -274,6 +280,8 @@ def _simulate(args: argparse.Namespace) -> int:
         print(f"  {result.message}; {result.wall_seconds:.3f} s wall, {result.cost}")
         for name, peak in peaks.items():
             print(f"  max |{name}| = {peak:.6g} rad, final {result.state(name)[-1]:+.6g} rad")
+        for path in written:
+            print(f"  wrote {path}")
     # A diverged or timed-out run is a result, not an error; an integrator failure is one.
     return EXIT_INTERNAL_ERROR if result.status.value == "failed" else EXIT_OK
 
@@ -421,6 +429,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="initial state value, repeatable (e.g. phi_1=0.05, dphi_1=0.01, v=0.1); default dphi_1=0.01",
     )
     simulate.add_argument("--json", action="store_true", help="print the run as JSON")
+    simulate.add_argument(
+        "--rrd", metavar="FILE", help="write a rerun recording of the run (and its numbers as FILE.csv)"
+    )
     simulate.set_defaults(run=_simulate)
 
     onset = commands.add_parser("onset", help="simulated onset speed (growth rate of small disturbances = 0)")

@@ -143,6 +143,8 @@ def test_cli_simulate_and_onset(tmp_path):
             "--disturbance",
             "phi_1=0.05",
             "--json",
+            "--rrd",
+            str(tmp_path / "run.rrd"),
         ],
         capture_output=True,
         text=True,
@@ -152,6 +154,8 @@ def test_cli_simulate_and_onset(tmp_path):
     document = json.loads(run.stdout)
     assert document["status"] == "completed" and len(document["t"]) == 501
     assert document["x"][0] == [0.05, 0.0, 0.0, 0.0]
+    assert document["written"] == [str(tmp_path / "run.rrd"), str(tmp_path / "run.csv")]
+    assert (tmp_path / "run.rrd").stat().st_size > 0
     bad = subprocess.run(
         [*base, "simulate", str(bundled_vehicle()), "--speed", "22", "--disturbance", "psi=1"],
         capture_output=True,

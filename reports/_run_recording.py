@@ -1,0 +1,159 @@
+"""A rerun recording (.rrd) of one run, for offline review in the rerun viewer.
+
+Contents (time line ``sim_time``):
+
+- ``/signals/articulation/phi_i`` [rad], ``/signals/states/<v, r, dphi_i>`` [m/s, rad/s];
+- ``/signals/tyre_force/<wheel>`` [N], ``/signals/slip_angle/<wheel>`` [rad] and
+  ``/signals/drive_force`` [N] when the run has outputs;
+- ``/top_view/<unit>``: each unit as a box (its axles, hitches and mass centre plus 1 m, 2.5 m
+  wide) with its wheels, moving in a road frame that travels with the nominal motion (x - V t),
+  so that a 1.4 km run stays in view; the pose is integrated from the states (heading from r,
+  position from the mass-centre velocity). The viewer's 2D y axis points down, so the top view
+  is drawn mirrored (y -> -y, heading -> -heading): the vehicle's left is up on screen;
+- ``/run``: a text summary (vehicle, engine, speed, status, message).
+
+Logged column-wise (one ``send_columns`` per entity), which takes milliseconds for 6001 rows.
+The same numbers are written beside the recording as CSV (``.rrd`` files are only promised to
+open in the next viewer version).
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import cumulative_trapezoid
+
+UNIT_WIDTH_M = 2.5
+"""Drawn width of every unit [m] (the vehicle file has tracks, not body widths)."""
+
+
+def unit_outline(unit) -> tuple[float, float]:
+    """(x_min, x_max) [m] of a unit's drawn box in its own frame."""
+    xs = [0.0, unit.cm_x_m, *(a.x_m for a in unit.axles)]
+    if unit.rear_hitch_x_m is not None:
+        xs.append(unit.rear_hitch_x_m)
+    return min(xs) - 1.0, max(xs) + 1.0
+
+
+def unit_poses(vehicle, result) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per unit (x [m], y [m], heading [rad]) of its frame origin in the road frame, each (n_t,).
+
+    The road frame moves with the nominal motion: x is the distance ahead of V t.
+    """
+    t = result.t
+    r = result.state("r")
+    heading = cumulative_trapezoid(r, t, initial=0.0)
+    v = result.state("v")
+    speed = result.speed_mps
+    x_dot = speed * np.cos(heading) - v * np.sin(heading) - speed
+    y_dot = speed * np.sin(heading) + v * np.cos(heading)
+    x = cumulative_trapezoid(x_dot, t, initial=0.0)
+    y = cumulative_trapezoid(y_dot, t, initial=0.0)
+    poses = [(x, y, heading)]
+    for i, previous in enumerate(vehicle.units[:-1], start=1):
+        px, py, ph = poses[-1]
+        hitch_x = px + previous.rear_hitch_x_m * np.cos(ph)
+        hitch_y = py + previous.rear_hitch_x_m * np.sin(ph)
+        poses.append((hitch_x, hitch_y, ph + result.state(f"phi_{i}")))
+    return poses
+
+
+def write_csv(result, path: Path, tyre_names: list[str]) -> None:
+    """The run's samples as CSV: t, the states, and (if present) tyre forces, slips, drive force."""
+    columns = {"t_s": result.t} | {name: result.state(name) for name in result.states}
+    if len(result.drive_force):
+        columns |= {f"tyre_force_N[{n}]": result.tyre_force[:, k] for k, n in enumerate(tyre_names)}
+        columns |= {f"slip_angle_rad[{n}]": result.slip_angle[:, k] for k, n in enumerate(tyre_names)}
+        columns["drive_force_N"] = result.drive_force
+    with open(path, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(columns)
+        writer.writerows(zip(*(np.asarray(c).tolist() for c in columns.values()), strict=True))
+
+
+def _blueprint():
+    """The viewer layout: top view and summary left, time series right."""
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                rrb.Spatial2DView(origin="/top_view", name="top view (road frame moving at V)"),
+                rrb.TextDocumentView(origin="/run", name="run"),
+                row_shares=[3, 1],
+            ),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="/signals/articulation", name="articulation angles [rad]"),
+                rrb.TimeSeriesView(origin="/signals/tyre_force", name="tyre lateral forces [N]"),
+                rrb.TimeSeriesView(origin="/signals/drive_force", name="drive force [N]"),
+            ),
+        ),
+        collapse_panels=True,
+    )
+
+
+def write_run_recording(vehicle, result, path: str | Path, tyre_names: list[str]) -> tuple[Path, Path]:
+    """Write ``path`` (.rrd) and ``path`` with suffix .csv for one run; returns both paths."""
+    import rerun as rr
+
+    path = Path(path)
+    rec = rr.RecordingStream("combistab", recording_id=f"{vehicle.name}-{result.engine}-{result.speed_mps:g}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rec.save(path, default_blueprint=_blueprint())
+    times = [rr.TimeColumn("sim_time", duration=result.t)]
+    for name in result.states:
+        group = "articulation" if name.startswith("phi_") else "states"
+        rec.send_columns(
+            f"/signals/{group}/{name}", indexes=times, columns=rr.Scalars.columns(scalars=result.state(name))
+        )
+    if len(result.drive_force):
+        for k, wheel in enumerate(tyre_names):
+            rec.send_columns(
+                f"/signals/tyre_force/{wheel}",
+                indexes=times,
+                columns=rr.Scalars.columns(scalars=result.tyre_force[:, k]),
+            )
+            rec.send_columns(
+                f"/signals/slip_angle/{wheel}",
+                indexes=times,
+                columns=rr.Scalars.columns(scalars=result.slip_angle[:, k]),
+            )
+        rec.send_columns(
+            "/signals/drive_force", indexes=times, columns=rr.Scalars.columns(scalars=result.drive_force)
+        )
+    for unit, (x, y, heading) in zip(vehicle.units, unit_poses(vehicle, result), strict=True):
+        entity = f"/top_view/{unit.name}"
+        low, high = unit_outline(unit)
+        rec.log(
+            f"{entity}/body",
+            rr.Boxes2D(
+                mins=[[low, -UNIT_WIDTH_M / 2]], sizes=[[high - low, UNIT_WIDTH_M]], labels=[unit.name]
+            ),
+            static=True,
+        )
+        wheels = [[a.x_m, side * a.track_m / 2] for a in unit.axles for side in (1, -1)]
+        rec.log(f"{entity}/wheels", rr.Points2D(wheels, radii=0.3), static=True)
+        # Mirrored for the viewer's downward y axis (see the module docstring).
+        zeros = np.zeros_like(heading)
+        quaternion = np.column_stack([zeros, zeros, np.sin(-heading / 2), np.cos(-heading / 2)])
+        rec.send_columns(
+            entity,
+            indexes=times,
+            columns=rr.Transform3D.columns(
+                translation=np.column_stack([x, -y, zeros]), quaternion=quaternion
+            ),
+        )
+    summary = (
+        f"# {vehicle.name}\n\nengine **{result.engine}** at {result.speed_mps:g} m/s: "
+        f"**{result.status.value}**\n\n"
+        f"{result.message}\n\nwall {result.wall_seconds:.3f} s; cost {result.cost}\n\n"
+        "Top view: road frame moving at V (x is the distance ahead of V t)."
+    )
+    rec.log("/run", rr.TextDocument(summary, media_type=rr.MediaType.MARKDOWN), static=True)
+    rec.flush()
+    rec.disconnect()
+    csv_path = path.with_suffix(".csv")
+    write_csv(result, csv_path, tyre_names)
+    return path, csv_path
