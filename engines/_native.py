@@ -120,18 +120,15 @@ class NativeEngine(Engine):
 
     def _outputs(self, speed: float, states: np.ndarray):
         """Slip, tyre forces and drive force from the generated full equations."""
-        full = self._derivation.full
+        full, p = self._derivation.full, self._parameters
         n_tyres = len(self.vehicle_tyres())
-        slips, forces, drive = (
-            np.zeros((len(states), n_tyres)),
-            np.zeros((len(states), n_tyres)),
-            np.zeros(len(states)),
-        )
-        for j, y in enumerate(states):
-            tan_slip, force = full.tyre_outputs(y, speed, self._parameters)
-            slips[j], forces[j] = np.arctan(tan_slip), force
-            drive[j] = full.drive_force(y, speed, self._parameters)
-        return slips, forces, drive
+        if len(states) == 0:
+            return np.zeros((0, n_tyres)), np.zeros((0, n_tyres)), np.zeros(0)
+        # The tyre outputs broadcast over a (n_states, n_t) array; the drive force needs u', a
+        # linear solve per sample.
+        tan_slip, force = full.tyre_outputs(states.T, speed, p)
+        drive = np.array([full.drive_force(y, speed, p) for y in states])
+        return np.arctan(np.asarray(tan_slip)).T, np.asarray(force).T, drive
 
     @staticmethod
     def _jackknife_event(index: int):
