@@ -129,6 +129,13 @@ class HopfPrediction:
             r2 = [(-nf.K3 - root) / (2 * nf.K5), (-nf.K3 + root) / (2 * nf.K5)]
         return sorted(math.sqrt(x) for x in r2 if x > 0)
 
+    def radii_stable(self, speed: float) -> list[bool]:
+        """Whether each cycle of :meth:`radii` is stable: d r'/d r < 0 at its radius."""
+        nf = self.normal_form
+        nu = self.critical.growth_slope_per_m * (speed - self.critical.speed_mps)
+        k5 = nf.K5 if self.order >= 5 and nf.K5 is not None else 0.0
+        return [nu + 3 * nf.K3 * r**2 + 5 * k5 * r**4 < 0 for r in self.radii(speed)]
+
     def amplitudes(self, speed: float) -> list[dict[str, float]]:
         """Limit-cycle amplitude of every articulation angle [rad] at ``speed``, per branch."""
         return [self._unit_amplitudes(r) for r in self.radii(speed)]

@@ -1,9 +1,12 @@
 """Rerun recordings, plots and tables of predicted versus simulated results.
 
-So far: :func:`write_run_recording`, a rerun recording (.rrd, with a CSV of its numbers) of one
-run (``combistab simulate --rrd FILE``).
+- :func:`write_run_recording`: a rerun recording (.rrd, with a CSV of its numbers) of one run
+  (``combistab simulate --rrd FILE``);
+- :func:`build_report`: a batch's PNG plots, ``report.md`` and ``.rrd`` from its stored runs
+  (``combistab run`` and ``combistab report DIR``).
 """
 
+from ._build import build_report as build_report
 from ._run_recording import write_run_recording as write_run_recording
 
-__all__ = ["write_run_recording"]
+__all__ = ["build_report", "write_run_recording"]

@@ -5,11 +5,12 @@ Contents (time line ``sim_time``):
 - ``/signals/articulation/phi_i`` [rad], ``/signals/states/<v, r, dphi_i>`` [m/s, rad/s];
 - ``/signals/tyre_force/<wheel>`` [N], ``/signals/slip_angle/<wheel>`` [rad] and
   ``/signals/drive_force`` [N] when the run has outputs;
-- ``/top_view/<unit>``: each unit as a box (its axles, hitches and mass centre plus 1 m, 2.5 m
-  wide) with its wheels, moving in a road frame that travels with the nominal motion (x - V t),
-  so that a 1.4 km run stays in view; the pose is integrated from the states (heading from r,
-  position from the mass-centre velocity). The viewer's 2D y axis points down, so the top view
-  is drawn mirrored (y -> -y, heading -> -heading): the vehicle's left is up on screen;
+- ``/top_view/<unit>``: each unit as a box (its axles, hitches and mass centre plus 1 m,
+  2.5 m wide) with its wheels and their lateral tyre forces as arrows, moving in a road frame
+  that travels with the nominal motion (x - V t), so that a 1.4 km run stays in view; the pose
+  is integrated from the states (heading from r, position from the mass-centre velocity).
+  The viewer's 2D y axis points down, so the top view is drawn mirrored (y -> -y,
+  heading -> -heading): the vehicle's left is up on screen;
 - ``/run``: a text summary (vehicle, engine, speed, status, message).
 
 Logged column-wise (one ``send_columns`` per entity), which takes milliseconds for 6001 rows.
@@ -94,37 +95,44 @@ def _blueprint():
     )
 
 
-def write_run_recording(vehicle, result, path: str | Path, tyre_names: list[str]) -> tuple[Path, Path]:
-    """Write ``path`` (.rrd) and ``path`` with suffix .csv for one run; returns both paths."""
+FORCE_ARROW_M_PER_N = 1.0 / 20000.0
+"""Drawn length of a tyre-force arrow per newton of lateral force [m/N] (20 kN -> 1 m)."""
+
+
+def log_run(rec, vehicle, result, tyre_names: list[str], *, signals: str, top_view: str) -> None:
+    """Log one run's signals under ``signals`` and its moving top view under ``top_view``.
+
+    ``result`` is a :class:`~combistab.engines.RunResult` (or anything with its fields).
+    """
     import rerun as rr
 
-    path = Path(path)
-    rec = rr.RecordingStream("combistab", recording_id=f"{vehicle.name}-{result.engine}-{result.speed_mps:g}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    rec.save(path, default_blueprint=_blueprint())
     times = [rr.TimeColumn("sim_time", duration=result.t)]
     for name in result.states:
         group = "articulation" if name.startswith("phi_") else "states"
         rec.send_columns(
-            f"/signals/{group}/{name}", indexes=times, columns=rr.Scalars.columns(scalars=result.state(name))
+            f"{signals}/{group}/{name}", indexes=times, columns=rr.Scalars.columns(scalars=result.state(name))
         )
-    if len(result.drive_force):
+    has_outputs = len(result.drive_force) == len(result.t) and len(result.t) > 0
+    if has_outputs:
         for k, wheel in enumerate(tyre_names):
             rec.send_columns(
-                f"/signals/tyre_force/{wheel}",
+                f"{signals}/tyre_force/{wheel}",
                 indexes=times,
                 columns=rr.Scalars.columns(scalars=result.tyre_force[:, k]),
             )
             rec.send_columns(
-                f"/signals/slip_angle/{wheel}",
+                f"{signals}/slip_angle/{wheel}",
                 indexes=times,
                 columns=rr.Scalars.columns(scalars=result.slip_angle[:, k]),
             )
         rec.send_columns(
-            "/signals/drive_force", indexes=times, columns=rr.Scalars.columns(scalars=result.drive_force)
+            f"{signals}/drive_force", indexes=times, columns=rr.Scalars.columns(scalars=result.drive_force)
         )
+    if not len(result.t):
+        return
+    first_wheel = 0
     for unit, (x, y, heading) in zip(vehicle.units, unit_poses(vehicle, result), strict=True):
-        entity = f"/top_view/{unit.name}"
+        entity = f"{top_view}/{unit.name}"
         low, high = unit_outline(unit)
         rec.log(
             f"{entity}/body",
@@ -133,9 +141,9 @@ def write_run_recording(vehicle, result, path: str | Path, tyre_names: list[str]
             ),
             static=True,
         )
-        wheels = [[a.x_m, side * a.track_m / 2] for a in unit.axles for side in (1, -1)]
+        # Everything in the top view is mirrored for the viewer's downward y axis (module docstring).
+        wheels = np.array([[a.x_m, -side * a.track_m / 2] for a in unit.axles for side in (1, -1)])
         rec.log(f"{entity}/wheels", rr.Points2D(wheels, radii=0.3), static=True)
-        # Mirrored for the viewer's downward y axis (see the module docstring).
         zeros = np.zeros_like(heading)
         quaternion = np.column_stack([zeros, zeros, np.sin(-heading / 2), np.cos(-heading / 2)])
         rec.send_columns(
@@ -145,13 +153,42 @@ def write_run_recording(vehicle, result, path: str | Path, tyre_names: list[str]
                 translation=np.column_stack([x, -y, zeros]), quaternion=quaternion
             ),
         )
-    summary = (
+        n = len(wheels)
+        if has_outputs:
+            forces = result.tyre_force[:, first_wheel : first_wheel + n]
+            vectors = np.stack([np.zeros_like(forces), -forces * FORCE_ARROW_M_PER_N], axis=-1).reshape(-1, 2)
+            origins = np.tile(wheels, (len(result.t), 1))
+            rec.send_columns(
+                f"{entity}/tyre_forces",
+                indexes=times,
+                columns=rr.Arrows2D.columns(vectors=vectors, origins=origins).partition([n] * len(result.t)),
+            )
+        first_wheel += n
+
+
+def run_summary(vehicle, result) -> str:
+    """A short Markdown summary of one run."""
+    return (
         f"# {vehicle.name}\n\nengine **{result.engine}** at {result.speed_mps:g} m/s: "
         f"**{result.status.value}**\n\n"
         f"{result.message}\n\nwall {result.wall_seconds:.3f} s; cost {result.cost}\n\n"
-        "Top view: road frame moving at V (x is the distance ahead of V t)."
+        "Top view: road frame moving at V (x is the distance ahead of V t); tyre forces as arrows "
+        f"({1 / FORCE_ARROW_M_PER_N / 1000:g} kN per m)."
     )
-    rec.log("/run", rr.TextDocument(summary, media_type=rr.MediaType.MARKDOWN), static=True)
+
+
+def write_run_recording(vehicle, result, path: str | Path, tyre_names: list[str]) -> tuple[Path, Path]:
+    """Write ``path`` (.rrd) and ``path`` with suffix .csv for one run; returns both paths."""
+    import rerun as rr
+
+    path = Path(path)
+    rec = rr.RecordingStream("combistab", recording_id=f"{vehicle.name}-{result.engine}-{result.speed_mps:g}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rec.save(path, default_blueprint=_blueprint())
+    log_run(rec, vehicle, result, tyre_names, signals="/signals", top_view="/top_view")
+    rec.log(
+        "/run", rr.TextDocument(run_summary(vehicle, result), media_type=rr.MediaType.MARKDOWN), static=True
+    )
     rec.flush()
     rec.disconnect()
     csv_path = path.with_suffix(".csv")

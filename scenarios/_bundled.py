@@ -23,3 +23,28 @@ def bundled_vehicle(stem: str = DEFAULT_VEHICLE) -> Path:
         return vehicles[stem]
     except KeyError:
         raise ValueError(f"Invalid bundled vehicle {stem!r}. Valid names: {sorted(vehicles)}") from None
+
+
+SCENARIOS_DIR = Path(__file__).resolve().parent
+"""Folder of the bundled scenario files (``scenarios/*.toml``, installed as package data)."""
+
+DEFAULT_SCENARIO = "quick"
+"""Stem of the scenario the README's main command runs."""
+
+
+def bundled_scenarios() -> dict[str, Path]:
+    """Bundled scenario files by stem, sorted by stem."""
+    return {path.stem: path for path in sorted(SCENARIOS_DIR.glob("*.toml"))}
+
+
+def bundled_scenario(stem: str = DEFAULT_SCENARIO) -> Path:
+    """Path of one bundled scenario file; an unknown stem raises InvalidInputError listing the valid ones."""
+    from ._problems import InvalidInputError
+
+    scenarios = bundled_scenarios()
+    try:
+        return scenarios[stem]
+    except KeyError:
+        raise InvalidInputError(
+            f"{stem}: no such scenario file, and not a bundled scenario; bundled: {', '.join(scenarios)}"
+        ) from None

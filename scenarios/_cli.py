@@ -13,14 +13,11 @@ from collections.abc import Sequence
 from importlib.metadata import PackageNotFoundError, version
 
 from ._bundled import bundled_vehicles
+from ._cli_batch import EXIT_INTERNAL_ERROR, EXIT_INVALID_INPUT, EXIT_OK, add_batch_parsers
 from ._loads_report import loads_document, loads_table
 from ._problems import InputFileError, InvalidInputError
 from ._static_loads import static_loads
 from ._vehicle_file import load_vehicle
-
-EXIT_OK = 0
-EXIT_INTERNAL_ERROR = 1
-EXIT_INVALID_INPUT = 2
 
 
 def _validate(args: argparse.Namespace) -> int:
@@ -455,6 +452,8 @@ def build_parser() -> argparse.ArgumentParser:
     figure5.add_argument("--duration", type=float, default=120.0, help="length of each run [s] (default 120)")
     figure5.add_argument("--json", action="store_true", help="print the JSON document")
     figure5.set_defaults(run=_fig5)
+
+    add_batch_parsers(commands)
 
     vehicles = commands.add_parser("vehicles", help="list the bundled vehicle files and their paths")
     vehicles.set_defaults(run=_vehicles)

@@ -208,6 +208,21 @@ class TableReader:
                 readers.append(None)
         return readers
 
+    def array(self, name: str, *, optional: bool = False) -> list | None:
+        """A TOML array (its elements unchecked: the caller checks and reports them)."""
+        value = self._fetch(name, optional)
+        if value is None:
+            return None
+        if not isinstance(value, list):
+            self.report(name, value, f"must be an array, not {toml_type_name(value)}")
+            return None
+        return value
+
+    @property
+    def problem_count(self) -> int:
+        """How many problems the file has so far (all readers of the file share the list)."""
+        return len(self._problems)
+
     def forbid(self, name: str, rule: str) -> None:
         """Report ``name`` with ``rule`` if the table gives it (a key not valid in this place)."""
         self._forbidden.append(name)

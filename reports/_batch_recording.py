@@ -1,0 +1,257 @@
+"""One rerun recording (.rrd) per batch, built from the stored runs (timeline ``sim_time``).
+
+Entities:
+
+- ``/inputs/scenario``, ``/inputs/vehicle``: the files as run (text documents);
+- ``/runs/<engine>/<run>/...``: every simulate run's signals (articulation angles, states, tyre
+  forces and slip angles, drive force; see :func:`~._run_recording.log_run`), and its top view
+  under ``/vehicle/<engine>/<run>``;
+- ``/fig5/<engine>/<lambda>/case_<a|b|c>/phi_1`` with the bisected threshold (+-) and the
+  predicted order-5 unstable-cycle amplitude (+-) beside the signal as constant series;
+- ``/bifurcation``: amplitude of phi_1 over V as a 2D plot: x = V [m/s], y = amplitude [deg]
+  (degrees put both axes on comparable scales; the viewer's y axis points down, so y is drawn
+  negated): the normal form at orders 3 and 5, AUTO-07p's branch, the engines' thresholds;
+- ``/eigenvalues``: the loci of the eigenvalues of A(V) as a 2D plot, x = Re [1/s],
+  y = Im [rad/s] (negated likewise).
+
+The blueprint opens on one layout: vehicle view, articulation angles per engine, bifurcation
+diagram; further tabs hold the Fig. 5 cases, the eigenvalue loci and the inputs.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+ENGINE_COLOURS = {
+    "native": (31, 119, 180),
+    "exudyn": (255, 127, 14),
+    "mujoco": (44, 160, 44),
+    "truncated": (127, 127, 127),
+}
+
+
+def _stored_result(run, arrays):
+    from combistab.engines import RunResult, Status
+
+    return RunResult(
+        engine=run.parameters["engine"],
+        speed_mps=run.parameters["speed_mps"],
+        states=tuple(run.document["states"]),
+        t=arrays["t"],
+        x=arrays["x"],
+        slip_angle=arrays["slip_angle"],
+        tyre_force=arrays["tyre_force"],
+        drive_force=arrays["drive_force"],
+        status=Status(run.status),
+        message=run.document.get("message", ""),
+        cost=run.document.get("cost", {}),
+        wall_seconds=run.document.get("wall_seconds", 0.0),
+    )
+
+
+def _label(run) -> str:
+    """The run's identifier without its study and engine parts (an entity-path segment)."""
+    parts = run.run_id.split("__")[1:]
+    engine = run.parameters.get("engine")
+    return (
+        "_".join(p for p in parts if p != engine).replace("=", "").replace(".", "p").replace("-", "m")
+        or "run"
+    )
+
+
+def _log_fig5(rec, run) -> list[str]:
+    import rerun as rr
+
+    arrays = run.arrays()
+    engine = run.document["engines"][0]
+    lam = f"lambda{run.document['lambda_mps']:g}".replace("-", "m").replace(".", "p")
+    base = f"/fig5/{engine['engine']}/{_label(run) if run.loading else lam}"
+    predicted = run.document["predicted_unstable_cycle_rad"].get("order5")
+    for case in engine["cases"]:
+        label = case["label"]
+        t, x = arrays[f"case_{label}_t"], arrays[f"case_{label}_x"]
+        times = [rr.TimeColumn("sim_time", duration=t)]
+        rec.send_columns(
+            f"{base}/case_{label}/phi_1", indexes=times, columns=rr.Scalars.columns(scalars=x[:, 0])
+        )
+    span = max(len(arrays[f"case_{c['label']}_t"]) for c in engine["cases"])
+    t = next(
+        arrays[f"case_{c['label']}_t"] for c in engine["cases"] if len(arrays[f"case_{c['label']}_t"]) == span
+    )
+    times = [rr.TimeColumn("sim_time", duration=t)]
+    for name, value in (("threshold", engine["threshold_rad"]), ("predicted_order5", predicted)):
+        if value is None:
+            continue
+        for sign, suffix in ((1, "plus"), (-1, "minus")):
+            rec.send_columns(
+                f"{base}/{name}_{suffix}",
+                indexes=times,
+                columns=rr.Scalars.columns(scalars=np.full(len(t), sign * value)),
+            )
+    return [base]
+
+
+def _log_bifurcation(rec, results) -> None:
+    import rerun as rr
+
+    degrees = 180.0 / np.pi
+    for run in [r for r in results.of("predict") if r.status == "completed"][:1]:
+        arrays = run.arrays()
+        for order, colour in ((3, (150, 150, 150)), (5, (230, 230, 230))):
+            if f"order{order}_branch_speed_mps" not in arrays:
+                continue
+            speeds = arrays[f"order{order}_branch_speed_mps"]
+            branch = arrays[f"order{order}_branch_amplitude_rad"][:, :, 0]  # [unstable, stable]
+            strips = []
+            for b in range(branch.shape[1]):
+                ok = np.isfinite(branch[:, b])
+                if ok.any():
+                    strips.append(np.column_stack([speeds[ok], -degrees * branch[ok, b]]))
+            if strips:
+                rec.log(
+                    f"/bifurcation/normal_form_order{order}",
+                    rr.LineStrips2D(strips, colors=[colour], labels=[f"normal form, order {order}"]),
+                    static=True,
+                )
+    for run in [r for r in results.of("cycles") if r.status == "completed"]:
+        branch = run.document.get("branch", {})
+        if branch.get("speed_mps"):
+            first = next(iter(branch["amplitude_rad"]))
+            points = np.column_stack(
+                [branch["speed_mps"], -degrees * np.asarray(branch["amplitude_rad"][first], dtype=float)]
+            )
+            colours = [(214, 39, 40) if s else (255, 152, 150) for s in branch["stable"]]
+            rec.log("/bifurcation/auto", rr.Points2D(points, colors=colours, radii=0.08), static=True)
+    for run in [r for r in results.of("fig5") if r.status == "completed"]:
+        for engine in run.document["engines"]:
+            if engine.get("threshold_rad") is not None:
+                name = engine["engine"]
+                rec.log(
+                    f"/bifurcation/threshold/{name}/{_label(run)}",
+                    rr.Points2D(
+                        [[run.document["speed_mps"], -degrees * engine["threshold_rad"]]],
+                        colors=[ENGINE_COLOURS.get(name, (200, 200, 200))],
+                        radii=0.25,
+                        labels=[f"{name} threshold"],
+                    ),
+                    static=True,
+                )
+    rec.log(
+        "/bifurcation/axes",
+        rr.LineStrips2D(
+            [[[10.0, 0.0], [40.0, 0.0]], [[10.0, 0.0], [10.0, -30.0]]],
+            colors=[(90, 90, 90)],
+            labels=["V [m/s]", "amplitude of phi_1 [deg]"],
+        ),
+        static=True,
+    )
+
+
+def _log_eigenvalues(rec, results) -> None:
+    import rerun as rr
+
+    for run in [r for r in results.of("predict") if r.status == "completed"][:1]:
+        arrays = run.arrays()
+        if "eigenvalues" in arrays:
+            values = arrays["eigenvalues"]
+            clipped = values[np.abs(values.real) < 20]
+            rec.log(
+                "/eigenvalues/loci",
+                rr.Points2D(np.column_stack([clipped.real, -clipped.imag]), radii=0.03),
+                static=True,
+            )
+            rec.log(
+                "/eigenvalues/axes",
+                rr.LineStrips2D(
+                    [[[0.0, 5.0], [0.0, -15.0]], [[-20.0, 0.0], [3.0, 0.0]]], labels=["Re = 0", "Im = 0"]
+                ),
+                static=True,
+            )
+
+
+def write_batch_recording(results, path: str | Path) -> Path:
+    """Write the batch's .rrd (see the module docstring) and return its path."""
+    import rerun as rr
+    import rerun.blueprint as rrb
+    from combistab.scenarios._vehicle_file import vehicle_from_mapping
+
+    path = Path(path)
+    vehicle_document = tomllib.loads(results.vehicle_text)
+    rec = rr.RecordingStream("combistab", recording_id=f"batch-{results.name}")
+    simulations = [r for r in results.of("simulate") if r.status != "failed"]
+    engines = list(dict.fromkeys(r.parameters["engine"] for r in simulations))
+    first = simulations[0] if simulations else None
+    vehicle_view = (
+        rrb.Spatial2DView(
+            origin=f"/vehicle/{first.parameters['engine']}/{_label(first)}", name=f"vehicle: {first.run_id}"
+        )
+        if first
+        else rrb.TextDocumentView(origin="/inputs/scenario", name="scenario")
+    )
+    articulation = [
+        rrb.TimeSeriesView(
+            origin=f"/runs/{e}", contents=f"/runs/{e}/**/articulation/**", name=f"articulation, {e} [rad]"
+        )
+        for e in engines
+    ] or [rrb.TextDocumentView(origin="/inputs/vehicle", name="vehicle")]
+    fig5_views = [
+        rrb.TimeSeriesView(origin=f"/fig5/{e}", name=f"Fig. 5 cases, {e} [rad]")
+        for e in dict.fromkeys(r.parameters["engine"] for r in results.of("fig5") if r.status == "completed")
+    ]
+    main = rrb.Horizontal(
+        rrb.Vertical(
+            vehicle_view,
+            rrb.Spatial2DView(origin="/bifurcation", name="bifurcation: V [m/s] vs amplitude [deg]"),
+        ),
+        rrb.Vertical(*articulation),
+        name="overview",
+    )
+    tabs = [main]
+    if fig5_views:
+        tabs.append(rrb.Vertical(*fig5_views, name="Fig. 5"))
+    tabs.append(rrb.Spatial2DView(origin="/eigenvalues", name="eigenvalues: Re [1/s] vs Im [rad/s]"))
+    tabs.append(
+        rrb.Horizontal(
+            rrb.TextDocumentView(origin="/inputs/scenario", name="scenario"),
+            rrb.TextDocumentView(origin="/inputs/vehicle", name="vehicle"),
+            name="inputs",
+        )
+    )
+    blueprint = rrb.Blueprint(rrb.Tabs(*tabs), collapse_panels=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rec.save(path, default_blueprint=blueprint)
+    rec.log("/inputs/scenario", rr.TextDocument(results.scenario_text, media_type="text/plain"), static=True)
+    rec.log("/inputs/vehicle", rr.TextDocument(results.vehicle_text, media_type="text/plain"), static=True)
+    from combistab.reports._run_recording import log_run
+
+    vehicles = {}
+    for run in simulations:
+        loading = tuple(run.parameters["loading"].items())
+        if loading not in vehicles:
+            from combistab.scenarios._key_paths import with_value
+
+            document = vehicle_document
+            for key, value in loading:
+                document = with_value(document, key, value, source="vehicle.toml")
+            vehicles[loading] = vehicle_from_mapping(document, source="vehicle.toml")
+        result = _stored_result(run, run.arrays())
+        engine, label = run.parameters["engine"], _label(run)
+        log_run(
+            rec,
+            vehicles[loading],
+            result,
+            run.document["tyres"],
+            signals=f"/runs/{engine}/{label}",
+            top_view=f"/vehicle/{engine}/{label}",
+        )
+    for run in results.of("fig5"):
+        if run.status == "completed":
+            _log_fig5(rec, run)
+    _log_bifurcation(rec, results)
+    _log_eigenvalues(rec, results)
+    rec.flush()
+    rec.disconnect()
+    return path

@@ -1,0 +1,32 @@
+"""Building a batch's report from its stored runs: PNG plots, ``report.md``, the ``.rrd``.
+
+Nothing is rerun: everything comes from ``DIR/runs`` (``combistab report DIR``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ._batch_recording import write_batch_recording
+from ._batch_results import load_batch
+from ._markdown import report_markdown
+from ._plots import PLOTS
+
+
+def build_report(out_dir: str | Path, *, recording: bool = True, report: bool = True) -> list[Path]:
+    """Write the plots and report.md (``report``) and ``<scenario>.rrd`` (``recording``)."""
+    results = load_batch(out_dir)
+    written: list[Path] = []
+    if report:
+        plots = []
+        for name, plot in PLOTS.items():
+            path = plot(results, results.out_dir / name)
+            if path is not None:
+                plots.append(name)
+                written.append(path)
+        markdown = results.out_dir / "report.md"
+        markdown.write_text(report_markdown(results, plots))
+        written.append(markdown)
+    if recording:
+        written.append(write_batch_recording(results, results.out_dir / f"{results.name}.rrd"))
+    return written

@@ -1,0 +1,214 @@
+"""``report.md`` of a batch: the runs, then predicted vs continued vs simulated tables, and plots."""
+
+from __future__ import annotations
+
+
+def _number(value, spec: str = ".6f") -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def _relative(value, reference) -> str:
+    if value is None or not reference:
+        return "-"
+    return f"{(value - reference) / reference:+.2e}"
+
+
+def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return lines + [""]
+
+
+def _loading(run) -> str:
+    return "-" if run.loading is None else f"{run.loading[0]} = {run.loading[1]:g}"
+
+
+def report_markdown(results, plots: list[str]) -> str:
+    """The report's text; ``plots`` are PNG file names beside it."""
+    lines = [f"# {results.name}", ""]
+    if results.description:
+        lines += [results.description, ""]
+    statuses: dict[str, int] = {}
+    for run in results.runs:
+        statuses[run.status] = statuses.get(run.status, 0) + 1
+    lines += [
+        f"{len(results.runs)} runs: " + ", ".join(f"{n} {s}" for s, n in sorted(statuses.items())) + ".",
+        "Rebuild with `combistab report " + str(results.out_dir) + "` (no rerun).",
+        "",
+    ]
+    predictions = [r for r in results.of("predict") if r.status == "completed"]
+    if predictions:
+        lines += ["## Predictions (normal form of the truncated equations)", ""]
+        rows = []
+        for run in predictions:
+            for order, d in sorted(run.document["predictions"].items()):
+                rows.append(
+                    [
+                        _loading(run),
+                        order.removeprefix("order"),
+                        _number(d["critical_speed_mps"]),
+                        _number(d["frequency_rad_s"], ".5f"),
+                        _number(d["growth_slope_per_m"], ".6g"),
+                        str(d["hopf"]),
+                        _number(d["K3"], ".6g"),
+                        _number(d.get("K5"), ".6g"),
+                        _number(d.get("fold_speed_mps"), ".4f"),
+                    ]
+                )
+        lines += _table(
+            [
+                "loading",
+                "order",
+                "V_c [m/s]",
+                "omega [rad/s]",
+                "dsigma/dV [1/m]",
+                "Hopf",
+                "K3",
+                "K5",
+                "V_n [m/s]",
+            ],
+            rows,
+        )
+    cycles = [r for r in results.of("cycles") if r.status == "completed"]
+    if cycles:
+        lines += ["## Continuation (AUTO-07p) vs predicted", ""]
+        rows = []
+        for run in cycles:
+            d = run.document
+            predicted = _predicted_critical(results, run)
+            for speed in d.get("hopf_speeds_mps", []):
+                rows.append(
+                    [_loading(run), "Hopf", _number(speed), _number(predicted), _relative(speed, predicted)]
+                )
+            for fold in d.get("folds", []):
+                predicted_fold = _predicted_fold(results, run)
+                rows.append(
+                    [
+                        _loading(run),
+                        "fold of cycles",
+                        _number(fold["speed_mps"]),
+                        _number(predicted_fold),
+                        _relative(fold["speed_mps"], predicted_fold),
+                    ]
+                )
+        lines += _table(["loading", "point", "AUTO [m/s]", "predicted [m/s]", "rel. diff"], rows)
+    onsets = [r for r in results.of("onset")]
+    if onsets:
+        lines += ["## Simulated onset speed vs predicted V_c", ""]
+        rows = []
+        for run in onsets:
+            d = run.document
+            if run.status != "completed":
+                rows.append(
+                    [_loading(run), run.parameters["engine"], "failed", "-", "-", "-", d.get("error", "")]
+                )
+                continue
+            rows.append(
+                [
+                    _loading(run),
+                    d["engine"],
+                    _number(d["onset_speed_mps"]),
+                    _number(d["uncertainty_mps"], ".1e"),
+                    _number(d["predicted_speed_mps"]),
+                    f"{d['relative_difference']:+.2e}",
+                    f"{len(d['sigma_samples'])} runs, {run.wall_seconds:.1f} s",
+                ]
+            )
+        lines += _table(["loading", "engine", "onset [m/s]", "+-", "V_c [m/s]", "rel. diff", "cost"], rows)
+    fig5 = results.of("fig5")
+    if fig5:
+        lines += ["## Fig. 5: disturbance threshold vs the unstable limit cycle (amplitude of phi_1)", ""]
+        rows = []
+        for run in fig5:
+            if run.status != "completed":
+                rows.append([_loading(run), run.parameters["engine"], "-", "failed", "-", "-", "-", "-"])
+                continue
+            d = run.document
+            e = d["engines"][0]
+            rel = e["relative_difference"]
+            outcomes = ", ".join(f"({c['label']}) {c['outcome']}" for c in e["cases"])
+            rows.append(
+                [
+                    _loading(run),
+                    e["engine"],
+                    f"{d['speed_mps']:.4f}",
+                    f"{e['threshold_rad']:.6f} [{e['decays_rad']:.6f}, {e['grows_rad']:.6f}]",
+                    " / ".join(_number(d["predicted_unstable_cycle_rad"][o]) for o in ("order3", "order5")),
+                    _number(d["shooting_cycle_rad"]),
+                    " / ".join(
+                        "-" if rel[k] is None else f"{rel[k]:+.2%}" for k in ("order3", "order5", "shooting")
+                    ),
+                    outcomes,
+                ]
+            )
+        lines += _table(
+            [
+                "loading",
+                "engine",
+                "V [m/s]",
+                "threshold [rad] (bracket)",
+                "predicted o3 / o5 [rad]",
+                "shooting [rad]",
+                "vs o3 / o5 / shooting",
+                "cases",
+            ],
+            rows,
+        )
+    simulations = results.of("simulate")
+    if simulations:
+        lines += ["## Simulations", ""]
+        rows = []
+        for run in simulations:
+            p, d = run.parameters, run.document
+            disturbance = ", ".join(f"{k} = {v:g}" for k, v in p["disturbance"].items())
+            peak = d.get("max_abs", {}).get("phi_1") if run.status != "failed" else None
+            rows.append(
+                [
+                    _loading(run),
+                    p["engine"],
+                    f"{p['speed_mps']:g}",
+                    disturbance,
+                    run.status,
+                    _number(peak, ".5f"),
+                    d.get("message", d.get("error", "")),
+                    f"{run.wall_seconds:.2f}",
+                ]
+            )
+        lines += _table(
+            [
+                "loading",
+                "engine",
+                "V [m/s]",
+                "disturbance",
+                "status",
+                "max abs phi_1 [rad]",
+                "message",
+                "wall [s]",
+            ],
+            rows,
+        )
+    failed = [r for r in results.runs if r.status == "failed"]
+    if failed:
+        lines += ["## Failed runs (retried when the batch runs again)", ""]
+        lines += [f"- `{r.run_id}`: {r.document.get('error', '')}" for r in failed] + [""]
+    if plots:
+        lines += ["## Plots", ""]
+        lines += [f"![{name}]({name})" for name in plots] + [""]
+    return "\n".join(lines)
+
+
+def _predicted(results, run, field: str, order: str):
+    for p in results.of("predict"):
+        if p.status == "completed" and p.loading == run.loading and order in p.document["predictions"]:
+            return p.document["predictions"][order][field]
+    return None
+
+
+def _predicted_critical(results, run):
+    return _predicted(results, run, "critical_speed_mps", "order3") or _predicted(
+        results, run, "critical_speed_mps", "order5"
+    )
+
+
+def _predicted_fold(results, run):
+    return _predicted(results, run, "fold_speed_mps", "order5")

@@ -1,0 +1,248 @@
+"""PNG plots of a batch (matplotlib, Agg backend), reproducing the paper's kinds of figures.
+
+Each function takes :class:`~._batch_results.BatchResults` and a path, writes one PNG and
+returns the path, or returns None when the batch has nothing to plot for it:
+
+- :func:`stability_boundary` (Figs 3 and 6): V_c over the varied loading key, subcritical and
+  supercritical parts marked, with the engines' onset speeds;
+- :func:`amplitude_branches` (Figs 4 and 7): limit-cycle amplitude of phi_1 over V, from the
+  normal form at orders 3 and 5, AUTO-07p's branch, shooting and the engines' Fig. 5 thresholds;
+- :func:`fig5_histories` (Fig. 5): phi_1(t) of the three cases per engine, with the threshold;
+- :func:`simulation_histories`: phi_1(t) of the simulate runs, engines overlaid;
+- :func:`eigenvalue_loci`: real parts of the eigenvalues of A(V).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+ENGINE_COLOURS = {
+    "native": "tab:blue",
+    "exudyn": "tab:orange",
+    "mujoco": "tab:green",
+    "truncated": "tab:gray",
+}
+
+
+def _figure(rows: int = 1, columns: int = 1, size=(8.0, 5.0)):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(rows, columns, figsize=size, squeeze=False)
+    return plt, figure, axes
+
+
+def _save(plt, figure, path: Path) -> Path:
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
+
+
+def stability_boundary(results, path: Path) -> Path | None:
+    predictions = [r for r in results.of("predict") if r.status == "completed" and r.loading]
+    if len(predictions) < 2:
+        return None
+    key = predictions[0].loading[0]
+    plt, figure, axes = _figure()
+    ax = axes[0, 0]
+    values = np.array([r.loading[1] for r in predictions])
+    order3 = [
+        r.document["predictions"].get("order3") or r.document["predictions"]["order5"] for r in predictions
+    ]
+    speeds = np.array(
+        [d["critical_speed_mps"] if d["critical_speed_mps"] is not None else np.nan for d in order3]
+    )
+    kinds = [d["hopf"] for d in order3]
+    ax.plot(values, speeds, "k-", lw=1, label="predicted V_c")
+    for kind, marker in (("subcritical", "o"), ("supercritical", "s")):
+        mask = np.array([k == kind for k in kinds])
+        if mask.any():
+            ax.plot(values[mask], speeds[mask], marker, ms=4, mfc="none", color="k", ls="none", label=kind)
+    for run in results.of("onset"):
+        if run.status == "completed" and run.loading:
+            engine = run.parameters["engine"]
+            ax.plot(
+                run.loading[1], run.document["onset_speed_mps"], "x", color=ENGINE_COLOURS.get(engine), ms=8
+            )
+    ax.set_xlabel(key)
+    ax.set_ylabel("critical speed V_c [m/s]")
+    ax.set_title(f"{results.name}: stability boundary (x: simulated onset per engine)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return _save(plt, figure, path)
+
+
+def amplitude_branches(results, path: Path) -> Path | None:
+    predictions = [r for r in results.of("predict") if r.status == "completed"]
+    cycles = [r for r in results.of("cycles") if r.status == "completed"]
+    thresholds = [r for r in results.of("fig5") if r.status == "completed"]
+    if not predictions and not cycles:
+        return None
+    if len(predictions) > 1:  # a loading sweep: the branches of the first loading only
+        predictions = predictions[:1]
+    plt, figure, axes = _figure()
+    ax = axes[0, 0]
+    for run in predictions:
+        arrays = run.arrays()
+        for order, colour in ((3, "0.55"), (5, "k")):
+            if f"order{order}_branch_speed_mps" not in arrays:
+                continue
+            speeds = arrays[f"order{order}_branch_speed_mps"]
+            branch = arrays[f"order{order}_branch_amplitude_rad"][:, :, 0]  # [unstable, stable]
+            for b, (style, kind) in enumerate((("--", "unstable"), ("-", "stable"))):
+                if np.isfinite(branch[:, b]).any():
+                    label = f"normal form order {order}, {kind}"
+                    ax.plot(speeds, branch[:, b], style, color=colour, lw=1.2, label=label)
+    for run in cycles:
+        branch = run.document.get("branch", {})
+        speeds = np.asarray(branch.get("speed_mps", []), dtype=float)
+        if len(speeds):
+            first = next(iter(branch["amplitude_rad"]))
+            amplitude = np.asarray(branch["amplitude_rad"][first], dtype=float)
+            stable = np.asarray(branch["stable"], dtype=bool)
+            ax.plot(
+                speeds,
+                np.where(stable, amplitude, np.nan),
+                "-",
+                color="tab:red",
+                lw=2,
+                label="AUTO-07p, stable",
+            )
+            ax.plot(
+                speeds,
+                np.where(~stable, amplitude, np.nan),
+                ":",
+                color="tab:red",
+                lw=2,
+                label="AUTO-07p, unstable",
+            )
+    shooting_done = False
+    for run in thresholds:
+        document = run.document
+        speed = document["speed_mps"]
+        if document.get("shooting_cycle_rad") and not shooting_done:
+            ax.plot(
+                speed, document["shooting_cycle_rad"], "D", color="tab:purple", mfc="none", label="shooting"
+            )
+            shooting_done = True
+        for engine in document["engines"]:
+            if engine.get("threshold_rad") is not None:
+                name = engine["engine"]
+                ax.plot(
+                    speed,
+                    engine["threshold_rad"],
+                    "x",
+                    color=ENGINE_COLOURS.get(name),
+                    ms=9,
+                    label=f"threshold {name}",
+                )
+    ax.set_xlabel("forward speed V [m/s]")
+    ax.set_ylabel("amplitude of phi_1 [rad]")
+    ax.set_ylim(bottom=0)
+    ax.set_title(f"{results.name}: limit-cycle amplitude")
+    ax.grid(alpha=0.3)
+    handles, labels = ax.get_legend_handles_labels()
+    unique = dict(zip(labels, handles, strict=True))
+    ax.legend(unique.values(), unique.keys(), fontsize=8)
+    return _save(plt, figure, path)
+
+
+def fig5_histories(results, path: Path) -> Path | None:
+    runs = [r for r in results.of("fig5") if r.status == "completed"]
+    if not runs:
+        return None
+    plt, figure, axes = _figure(len(runs), 1, size=(9.0, 2.8 * len(runs)))
+    for ax, run in zip(axes[:, 0], runs, strict=True):
+        arrays = run.arrays()
+        engine = run.document["engines"][0]
+        threshold = engine["threshold_rad"]
+        for case in engine["cases"]:
+            label = case["label"]
+            t, x = arrays[f"case_{label}_t"], arrays[f"case_{label}_x"]
+            ax.plot(t, x[:, 0], lw=0.8, label=f"({label}) {case['amplitude_rad']:.4f} rad: {case['outcome']}")
+        for sign in (1, -1):
+            ax.axhline(sign * threshold, color="k", ls=":", lw=0.8)
+        ax.set_ylim(-2.5 * threshold, 2.5 * threshold)
+        ax.set_title(
+            f"{engine['engine']} at V = V_c {run.document['lambda_mps']:+g} m/s: "
+            f"threshold {threshold:.5f} rad (dotted)",
+            fontsize=9,
+        )
+        ax.set_ylabel("phi_1 [rad]")
+        ax.legend(fontsize=7, loc="upper right")
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("time [s]")
+    return _save(plt, figure, path)
+
+
+def simulation_histories(results, path: Path, *, max_panels: int = 12) -> Path | None:
+    runs = [r for r in results.of("simulate") if r.status != "failed"]
+    if not runs:
+        return None
+    groups: dict[tuple, list] = {}
+    for run in runs:
+        p = run.parameters
+        key = (tuple(p["loading"].items()), p["speed_mps"], tuple(sorted(p["disturbance"].items())))
+        groups.setdefault(key, []).append(run)
+    keys = list(groups)[:max_panels]
+    plt, figure, axes = _figure(len(keys), 1, size=(9.0, 2.4 * len(keys)))
+    for ax, key in zip(axes[:, 0], keys, strict=True):
+        for run in groups[key]:
+            arrays = run.arrays()
+            engine = run.parameters["engine"]
+            ax.plot(
+                arrays["t"],
+                arrays["x"][:, 0],
+                lw=0.8,
+                color=ENGINE_COLOURS.get(engine),
+                label=f"{engine} ({run.status})",
+            )
+        loading = ", ".join(f"{k} = {v:g}" for k, v in key[0])
+        disturbance = ", ".join(f"{k} = {v:g}" for k, v in key[2])
+        ax.set_title(f"V = {key[1]:g} m/s, {disturbance}{'; ' + loading if loading else ''}", fontsize=9)
+        ax.set_ylabel("phi_1 [rad]")
+        ax.legend(fontsize=7, loc="upper right")
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("time [s]")
+    return _save(plt, figure, path)
+
+
+def eigenvalue_loci(results, path: Path) -> Path | None:
+    predictions = [r for r in results.of("predict") if r.status == "completed"]
+    if not predictions:
+        return None
+    arrays = predictions[0].arrays()
+    if "eigenvalues" not in arrays:
+        return None
+    plt, figure, axes = _figure(1, 2, size=(11.0, 4.5))
+    speeds, values = arrays["eigenvalue_speed_mps"], arrays["eigenvalues"]
+    for k in range(values.shape[1]):
+        axes[0, 0].plot(speeds, values[:, k].real, ".", ms=2)
+        axes[0, 1].plot(values[:, k].real, values[:, k].imag, ".", ms=2)
+    axes[0, 0].axhline(0, color="k", lw=0.8)
+    axes[0, 0].set_xlabel("V [m/s]")
+    axes[0, 0].set_ylabel("Re lambda [1/s]")
+    axes[0, 0].set_ylim(max(values.real.min(), -10), values.real.max() + 0.5)
+    axes[0, 1].axvline(0, color="k", lw=0.8)
+    axes[0, 1].set_xlabel("Re lambda [1/s]")
+    axes[0, 1].set_ylabel("Im lambda [rad/s]")
+    axes[0, 1].set_xlim(max(values.real.min(), -10), values.real.max() + 0.5)
+    for ax in axes[0]:
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_title(f"{results.name}: eigenvalues of A(V) (first loading)")
+    return _save(plt, figure, path)
+
+
+PLOTS = {
+    "stability_boundary.png": stability_boundary,
+    "amplitude_branches.png": amplitude_branches,
+    "fig5_histories.png": fig5_histories,
+    "simulations.png": simulation_histories,
+    "eigenvalues.png": eigenvalue_loci,
+}
+"""File name -> plot function, in the order the report shows them."""

@@ -1,0 +1,107 @@
+"""The batch commands of the CLI: ``combistab run``, ``combistab report`` and ``combistab check``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ._problems import InvalidInputError
+
+EXIT_OK, EXIT_INTERNAL_ERROR, EXIT_INVALID_INPUT, EXIT_CHECK_FAILED = 0, 1, 2, 3
+
+
+def _scenario_path(text: str) -> Path:
+    """A scenario file path, or the stem of a bundled scenario (e.g. ``quick``)."""
+    from ._bundled import bundled_scenario
+
+    path = Path(text)
+    if path.exists() or path.suffix == ".toml":
+        return path
+    return bundled_scenario(text)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from combistab.reports import build_report
+
+    from ._batch import run_batch
+    from ._scenario import load_scenario
+
+    scenario = load_scenario(_scenario_path(args.scenario))
+    out_dir = Path(args.out) if args.out else Path("reports") / scenario.name
+    runs = scenario.runs()
+    where = f"scheduler {args.scheduler}" if args.scheduler else f"{args.jobs or 'all'} local workers"
+    print(f"{scenario.name}: {len(runs)} runs -> {out_dir} ({where})", file=sys.stderr)
+    summary = run_batch(scenario, out_dir, jobs=args.jobs, scheduler=args.scheduler)
+    counts = ", ".join(f"{n} {status}" for status, n in sorted(summary.statuses.items()))
+    print(
+        f"{scenario.name}: {summary.total} runs ({summary.skipped} already done): {counts}; "
+        f"{summary.wall_seconds:.1f} s"
+    )
+    if any(scenario.outputs.values()):
+        for path in build_report(
+            out_dir, recording=scenario.outputs["recording"], report=scenario.outputs["report"]
+        ):
+            print(f"  wrote {path}")
+    if summary.failed:
+        print(
+            f"{summary.failed} runs failed (see runs/*.json); run the batch again to retry them",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL_ERROR
+    return EXIT_OK
+
+
+def _report(args: argparse.Namespace) -> int:
+    from combistab.reports import build_report
+
+    out_dir = Path(args.dir)
+    if not (out_dir / "batch.json").exists():
+        raise InvalidInputError(f"{out_dir}: not a batch folder (no batch.json); run `combistab run` first")
+    for path in build_report(out_dir, recording=not args.no_recording, report=True):
+        print(f"wrote {path}")
+    return EXIT_OK
+
+
+def _check(args: argparse.Namespace) -> int:
+    from ._check import check_lines, run_check
+    from ._vehicle_file import load_vehicle
+
+    vehicle = load_vehicle(_scenario_vehicle(args.target))
+    checks = run_check(vehicle, engines=tuple(args.engines.split(",")), with_auto=not args.no_auto)
+    print("\n".join(check_lines(vehicle, checks)))
+    return EXIT_OK if all(c.passed for c in checks if c.passed is not None) else EXIT_CHECK_FAILED
+
+
+def _scenario_vehicle(text: str) -> Path:
+    """``check`` takes a vehicle file, or a scenario file (its vehicle is checked)."""
+    from ._scenario import load_scenario
+    from ._table_reader import read_toml_file
+
+    path = Path(text)
+    if path.suffix == ".toml" and path.exists() and "vehicle" in read_toml_file(path):
+        return load_scenario(path).vehicle_path
+    return path
+
+
+def add_batch_parsers(commands) -> None:
+    """Register ``run``, ``report`` and ``check`` on the CLI's subparsers."""
+    run = commands.add_parser("run", help="run a scenario batch (in parallel, resumable), then its report")
+    run.add_argument("scenario", metavar="SCENARIO", help="scenario file (TOML) or bundled scenario name")
+    run.add_argument("--jobs", type=int, help="local worker processes (default: the number of cores)")
+    run.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask distributed scheduler instead")
+    run.add_argument("--out", metavar="DIR", help="output folder (default reports/<scenario name>)")
+    run.set_defaults(run=_run)
+
+    report = commands.add_parser("report", help="rebuild a batch's report and recording from its stored runs")
+    report.add_argument("dir", metavar="DIR", help="a batch output folder")
+    report.add_argument("--no-recording", action="store_true", help="skip the .rrd recording")
+    report.set_defaults(run=_report)
+
+    check = commands.add_parser(
+        "check", help="CI gate: predicted vs AUTO vs each engine's onset speed; exit 3 on a miss"
+    )
+    check.add_argument("target", metavar="VEHICLE|SCENARIO", help="vehicle file, or a scenario file")
+    check.add_argument("--engines", default="native,exudyn,mujoco", help="engines whose onset is checked")
+    check.add_argument("--no-auto", action="store_true", help="skip the AUTO-07p comparison")
+    check.set_defaults(run=_check)

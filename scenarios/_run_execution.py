@@ -1,0 +1,168 @@
+"""Executing one run of a batch (a :class:`~._scenario.RunSpec`), in whatever process it lands.
+
+:func:`execute_run` takes the run as a plain dict (picklable for a process pool or a Dask worker)
+and returns a :class:`RunOutcome`: a JSON-ready ``document``, named NumPy ``arrays`` (time
+histories) and a ``status``. It never raises: an exception becomes status ``failed`` with its
+traceback, so one bad run cannot stop a batch. A run whose engine diverged or timed out is a
+result (status ``diverged`` / ``timeout``), not a failure.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+BRANCH_SPEED_SPAN_MPS = 8.0
+"""Predicted amplitude branches are sampled over V_c -+ this span [m/s]."""
+
+BRANCH_SAMPLES = 161
+EIGENVALUE_SAMPLES = 120
+
+
+@dataclass
+class RunOutcome:
+    """What one run produced: ``status``, a JSON ``document``, time-history ``arrays``, wall [s]."""
+
+    run_id: str
+    status: str
+    document: dict[str, Any]
+    arrays: dict[str, np.ndarray] = field(default_factory=dict)
+    wall_seconds: float = 0.0
+
+
+def _vehicle(spec: dict[str, Any]):
+    from ._vehicle_file import load_vehicle
+
+    return load_vehicle(spec["vehicle_path"], overrides=spec["parameters"]["loading"] or None)
+
+
+def _predict(spec, vehicle) -> tuple[str, dict, dict]:
+    from combistab.derive import TruncatedSystem, derive, predict, vehicle_parameter_vector
+
+    parameters = spec["parameters"]
+    speed_range = tuple(parameters["speed_range_mps"])
+    documents, arrays = {}, {}
+    for order in parameters["orders"]:
+        prediction = predict(vehicle, order=order, speed_range_mps=speed_range)
+        document = prediction.document()
+        critical = prediction.critical.speed_mps
+        if critical is not None and prediction.normal_form is not None:
+            speeds = np.linspace(
+                critical - BRANCH_SPEED_SPAN_MPS, critical + BRANCH_SPEED_SPAN_MPS, BRANCH_SAMPLES
+            )
+            names = [u.name for u in vehicle.units[1:]]
+            # (speed, [unstable, stable] cycle, unit); NaN where that cycle does not exist.
+            branch = np.full((len(speeds), 2, len(names)), np.nan)
+            for k, speed in enumerate(speeds):
+                stable = prediction.radii_stable(speed)
+                for amplitudes, is_stable in zip(prediction.amplitudes(speed), stable, strict=True):
+                    branch[k, int(is_stable)] = [amplitudes[n] for n in names]
+            arrays[f"order{order}_branch_speed_mps"] = speeds
+            arrays[f"order{order}_branch_amplitude_rad"] = branch
+        documents[f"order{order}"] = document
+    derivation = derive(vehicle, order=3)
+    system = TruncatedSystem(derivation, vehicle_parameter_vector(derivation, vehicle))
+    speeds = np.linspace(speed_range[0], speed_range[1], EIGENVALUE_SAMPLES)
+    eigenvalues = np.array([np.sort_complex(np.linalg.eigvals(system.linear(v))) for v in speeds])
+    arrays["eigenvalue_speed_mps"] = speeds
+    arrays["eigenvalues"] = eigenvalues
+    return "completed", {"predictions": documents}, arrays
+
+
+def _simulate(spec, vehicle) -> tuple[str, dict, dict]:
+    from combistab.engines import make_engine
+
+    p = spec["parameters"]
+    engine = make_engine(p["engine"], vehicle)
+    initial = np.zeros(len(engine.state_names))
+    for state, value in p["disturbance"].items():
+        if state not in engine.state_names:
+            raise ValueError(
+                f"disturbance state {state!r} is not a state of {vehicle.name}: {engine.state_names}"
+            )
+        initial[engine.state_names.index(state)] = value
+    result = engine.run(p["speed_mps"], initial, p["duration_s"], budget_s=p["budget_s"])
+    document = {
+        "engine": result.engine,
+        "speed_mps": result.speed_mps,
+        "status": result.status.value,
+        "message": result.message,
+        "wall_seconds": result.wall_seconds,
+        "cost": result.cost,
+        "states": list(result.states),
+        "tyres": engine.vehicle_tyres(),
+        "max_abs": {
+            name: float(np.max(np.abs(result.state(name)))) if len(result.t) else None
+            for name in result.states
+        },
+    }
+    arrays = {
+        "t": result.t,
+        "x": result.x,
+        "slip_angle": result.slip_angle,
+        "tyre_force": result.tyre_force,
+        "drive_force": result.drive_force,
+    }
+    return result.status.value, document, arrays
+
+
+def _onset(spec, vehicle) -> tuple[str, dict, dict]:
+    from combistab.derive import predict
+    from combistab.engines import make_engine, onset_speed
+
+    predicted = predict(vehicle, order=3).critical.speed_mps
+    if predicted is None:
+        raise ValueError("no critical speed is predicted, so there is no onset to look for")
+    onset = onset_speed(make_engine(spec["parameters"]["engine"], vehicle), predicted)
+    document = {
+        "engine": onset.engine,
+        "onset_speed_mps": onset.onset_speed_mps,
+        "uncertainty_mps": onset.uncertainty_mps,
+        "predicted_speed_mps": predicted,
+        "relative_difference": (onset.onset_speed_mps - predicted) / predicted,
+        "sigma_samples": [{"speed_mps": v, "sigma_per_s": s} for v, s in onset.samples],
+    }
+    return "completed", document, {}
+
+
+def _fig5(spec, vehicle) -> tuple[str, dict, dict]:
+    from ._fig5 import fig5
+
+    p = spec["parameters"]
+    study = fig5(vehicle, lambda_mps=p["lambda_mps"], engines=(p["engine"],), duration_s=p["duration_s"])
+    engine = study.engines[0]
+    if engine.error is not None:
+        raise RuntimeError(engine.error)
+    arrays = {}
+    for label, run in engine.runs.items():
+        arrays[f"case_{label}_t"] = run.t
+        arrays[f"case_{label}_x"] = run.x
+    return "completed", study.document(), arrays
+
+
+def _cycles(spec, vehicle) -> tuple[str, dict, dict]:
+    try:
+        from combistab.engines import continuation
+    except ImportError:
+        raise RuntimeError("the AUTO-07p continuation is not available in this version") from None
+    result = continuation(vehicle, speed_range_mps=spec["parameters"]["speed_range_mps"])
+    return "completed", result.document(), {}
+
+
+EXECUTORS = {"predict": _predict, "simulate": _simulate, "onset": _onset, "fig5": _fig5, "cycles": _cycles}
+
+
+def execute_run(spec: dict[str, Any]) -> RunOutcome:
+    """Run one batch run (a RunSpec as a dict: study, run_id, parameters, vehicle_path)."""
+    start = time.perf_counter()
+    try:
+        vehicle = _vehicle(spec)
+        status, document, arrays = EXECUTORS[spec["study"]](spec, vehicle)
+    except Exception as error:  # noqa: BLE001 - recorded as a failed run; the batch goes on
+        status, arrays = "failed", {}
+        document = {"error": f"{type(error).__name__}: {error}", "traceback": traceback.format_exc()}
+    return RunOutcome(spec["run_id"], status, document, arrays, time.perf_counter() - start)

@@ -1,0 +1,338 @@
+"""Scenario files: a vehicle, what to vary, which studies to run, and the outputs (TOML).
+
+A scenario expands into independent *runs* (:class:`RunSpec`), the unit of work of a batch:
+
+========== ============================================================ =====================
+study      one run per                                                  result
+========== ============================================================ =====================
+predict    loading value                                                V_c, omega, K3, K5,
+                                                                        amplitude branches
+simulate   loading value x engine x speed x disturbance                 time history
+onset      loading value x engine                                       onset speed
+fig5       loading value x engine x lambda                              threshold, 3 cases
+cycles     loading value                                                AUTO-07p branch
+========== ============================================================ =====================
+
+Every problem of a file is reported at once, as ``file: key.path: value: rule`` (the vehicle
+file's standard), and nothing runs. The format, with a commented example, is in the README.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ._problems import InputFileError, InvalidInputError, Problem
+from ._table_reader import TableReader, read_toml_file
+
+STUDIES = ("predict", "simulate", "onset", "fig5", "cycles")
+"""The study tables a scenario may have, in the order their runs are listed."""
+
+ENGINE_NAMES = ("native", "truncated", "exudyn", "mujoco")
+"""Engine names valid in a scenario (the registry's; see combistab.engines.ENGINES)."""
+
+STATE_PREFIXES = ("phi_", "dphi_")
+STATE_NAMES_FIXED = ("v", "r")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a batch: a study, its parameters (JSON-ready) and a stable identifier.
+
+    ``parameters`` holds everything the run needs besides the vehicle file: the loading
+    override (``{"key": value}`` or empty), engine, speed, disturbance, durations. ``run_id`` is
+    readable and unique within the batch; ``digest`` changes whenever anything the result
+    depends on changes (so a resumed batch never reuses a stale result).
+    """
+
+    study: str
+    run_id: str
+    parameters: dict[str, Any]
+    vehicle_path: str
+    vehicle_digest: str
+
+    @property
+    def digest(self) -> str:
+        text = json.dumps([self.study, self.parameters, self.vehicle_digest], sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A parsed, validated scenario file."""
+
+    name: str
+    description: str
+    source: Path
+    vehicle_path: Path
+    vary_key: str | None
+    vary_values: tuple[float, ...]
+    studies: dict[str, dict[str, Any]]
+    outputs: dict[str, bool] = field(default_factory=dict)
+
+    def runs(self) -> list[RunSpec]:
+        """Every run of the batch, in a fixed order (study, loading, engine, speed, disturbance)."""
+        digest = hashlib.sha256(self.vehicle_path.read_bytes()).hexdigest()[:16]
+        loadings: list[dict[str, float]] = (
+            [{self.vary_key: v} for v in self.vary_values] if self.vary_key else [{}]
+        )
+        specs: list[RunSpec] = []
+
+        def add(study: str, parameters: dict[str, Any], label: list[str]) -> None:
+            run_id = "__".join([study, *label]).replace("/", "_").replace(" ", "")
+            specs.append(RunSpec(study, run_id, parameters, str(self.vehicle_path), digest))
+
+        for loading in loadings:
+            load_label = [f"{k}={v:g}" for k, v in loading.items()]
+            study = self.studies.get("predict")
+            if study is not None:
+                add("predict", {"loading": loading, **study}, load_label)
+            study = self.studies.get("simulate")
+            if study is not None:
+                for engine in study["engines"]:
+                    for speed in study["speeds_mps"]:
+                        for k, disturbance in enumerate(study["disturbances"]):
+                            parameters = {
+                                "loading": loading,
+                                "engine": engine,
+                                "speed_mps": speed,
+                                "disturbance": disturbance,
+                                "duration_s": study["duration_s"],
+                                "budget_s": study["budget_s"],
+                            }
+                            add("simulate", parameters, [*load_label, engine, f"V={speed:g}", f"d{k}"])
+            study = self.studies.get("onset")
+            if study is not None:
+                for engine in study["engines"]:
+                    add("onset", {"loading": loading, "engine": engine}, [*load_label, engine])
+            study = self.studies.get("fig5")
+            if study is not None:
+                for engine in study["engines"]:
+                    for lam in study["lambdas_mps"]:
+                        parameters = {
+                            "loading": loading,
+                            "engine": engine,
+                            "lambda_mps": lam,
+                            "duration_s": study["duration_s"],
+                        }
+                        add("fig5", parameters, [*load_label, engine, f"lambda={lam:g}"])
+            study = self.studies.get("cycles")
+            if study is not None:
+                add("cycles", {"loading": loading, **study}, load_label)
+        return specs
+
+
+def _number_list(reader: TableReader, name: str, *, above: float | None = None) -> list[float] | None:
+    values = reader.array(name, optional=True)
+    if values is None:
+        return None
+    if not values:
+        reader.report(name, values, "must be a non-empty array of numbers")
+        return None
+    out = []
+    for k, value in enumerate(values):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            reader.report(f"{name}[{k}]", value, "must be a finite number")
+            return None
+        if above is not None and not value > above:
+            reader.report(f"{name}[{k}]", value, f"must be > {above:g}")
+            return None
+        out.append(float(value))
+    return out
+
+
+def _range(reader: TableReader, name: str, *, above: float | None = None) -> list[float] | None:
+    """``{ start, stop, count }`` -> count values from start to stop inclusive."""
+    table = reader.table(name, optional=True)
+    if table is None:
+        return None
+    start = table.number("start", above=above)
+    stop = table.number("stop", above=above)
+    count = table.integer("count")
+    table.finish()
+    if count is not None and count < 1:
+        table.report("count", count, "must be >= 1")
+        return None
+    if None in (start, stop, count):
+        return None
+    if count == 1:
+        return [start]
+    return [start + (stop - start) * k / (count - 1) for k in range(count)]
+
+
+def _list_or_range(reader: TableReader, list_name: str, range_name: str, *, above=None, required=True):
+    if reader.has(list_name) and reader.has(range_name):
+        reader.report(
+            range_name, reader.raw(range_name), f"give either {list_name} or {range_name}, not both"
+        )
+    values = _number_list(reader, list_name, above=above)
+    if values is None:
+        values = _range(reader, range_name, above=above)
+    if values is None and required and not (reader.has(list_name) or reader.has(range_name)):
+        reader.report(
+            list_name,
+            "(missing)",
+            f"required: {list_name} = [...] or {range_name} = {{ start, stop, count }}",
+        )
+    return values
+
+
+def _engines(reader: TableReader) -> list[str] | None:
+    raw = reader.array("engines")
+    if raw is None:
+        return None
+    if not raw or not all(isinstance(e, str) for e in raw):
+        reader.report("engines", raw, "must be a non-empty array of engine names")
+        return None
+    for k, engine in enumerate(raw):
+        if engine not in ENGINE_NAMES:
+            reader.report(
+                f"engines[{k}]", engine, f"unknown engine; valid: {', '.join(sorted(ENGINE_NAMES))}"
+            )
+            return None
+    if len(set(raw)) != len(raw):
+        reader.report("engines", raw, "lists an engine twice")
+        return None
+    return list(raw)
+
+
+def _disturbances(reader: TableReader) -> list[dict[str, float]] | None:
+    if not reader.has("disturbances"):
+        reader.array("disturbances", optional=True)
+        return [{"dphi_1": 0.01}]
+    raw = reader.array("disturbances")
+    if raw is None:
+        return None
+    if not raw:
+        reader.report("disturbances", raw, "must be a non-empty array of tables like { phi_1 = 0.01 }")
+        return None
+    out = []
+    for k, table in enumerate(raw):
+        if not isinstance(table, dict) or not table:
+            reader.report(f"disturbances[{k}]", table, "must be a table like { phi_1 = 0.01 }")
+            return None
+        for state, value in table.items():
+            valid = state in STATE_NAMES_FIXED or any(
+                state.startswith(p) and state[len(p) :].isdigit() and int(state[len(p) :]) >= 1
+                for p in STATE_PREFIXES
+            )
+            if not valid:
+                reader.report(
+                    f"disturbances[{k}].{state}", value, "unknown state; valid: phi_i, dphi_i (i >= 1), v, r"
+                )
+                return None
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                reader.report(f"disturbances[{k}].{state}", value, "must be a finite number")
+                return None
+        out.append({s: float(v) for s, v in table.items()})
+    return out
+
+
+def _read_study(name: str, reader: TableReader) -> dict[str, Any] | None:
+    problems_before = reader.problem_count
+    study: dict[str, Any] = {}
+    if name == "predict":
+        orders = reader.array("orders", optional=True)
+        orders = [3, 5] if orders is None and not reader.has("orders") else orders or []
+        if not orders or any(isinstance(o, bool) or o not in (3, 5) for o in orders):
+            reader.report(
+                "orders", reader.raw("orders"), "must be a non-empty array of truncation orders 3 and/or 5"
+            )
+        study["orders"] = sorted(set(orders))
+        study["speed_range_mps"] = _number_list(reader, "speed_range_mps", above=0.0) or [1.0, 60.0]
+    elif name == "simulate":
+        study["engines"] = _engines(reader)
+        study["speeds_mps"] = _list_or_range(reader, "speeds_mps", "speed_range", above=0.0)
+        study["disturbances"] = _disturbances(reader)
+        study["duration_s"] = reader.number("duration_s", optional=True, above=0.0) or 60.0
+        study["budget_s"] = reader.number("budget_s", optional=True, above=0.0) or 300.0
+    elif name == "onset":
+        study["engines"] = _engines(reader)
+    elif name == "fig5":
+        study["engines"] = _engines(reader)
+        lambdas = _number_list(reader, "lambdas_mps")
+        if lambdas is None and not reader.has("lambdas_mps"):
+            lambdas = [-2.0]
+        for k, lam in enumerate(lambdas or []):
+            if not lam < 0:
+                reader.report(f"lambdas_mps[{k}]", lam, "must be < 0 (the stable side of V_c)")
+        study["lambdas_mps"] = lambdas
+        study["duration_s"] = reader.number("duration_s", optional=True, above=0.0) or 120.0
+    elif name == "cycles":
+        speed_range = _number_list(reader, "speed_range_mps", above=0.0)
+        if speed_range is not None and (len(speed_range) != 2 or not speed_range[0] < speed_range[1]):
+            reader.report("speed_range_mps", speed_range, "must be [low, high] with low < high")
+        study["speed_range_mps"] = speed_range
+    reader.finish()
+    return study if reader.problem_count == problems_before else None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file; every problem is raised at once (InputFileError)."""
+    path = Path(path)
+    document = read_toml_file(path)
+    problems: list[Problem] = []
+    top = TableReader(document, "", problems)
+    name = top.string("name", optional=True) or path.stem
+    description = top.string("description", optional=True) or ""
+    vehicle_text = top.string("vehicle")
+    vehicle_path = None
+    if vehicle_text is not None:
+        vehicle_path = (path.parent / vehicle_text).resolve()
+        if not vehicle_path.is_file():
+            top.report("vehicle", vehicle_text, f"no such file (looked for {vehicle_path})")
+            vehicle_path = None
+    vary_key, vary_values = None, ()
+    vary = top.table("vary", optional=True)
+    if vary is not None:
+        vary_key = vary.string("key")
+        values = _list_or_range(vary, "values", "range")
+        vary.finish()
+        vary_values = tuple(values or ())
+    studies = {}
+    for study in STUDIES:
+        reader = top.table(study, optional=True)
+        if reader is not None:
+            parsed = _read_study(study, reader)
+            if parsed is not None:
+                studies[study] = parsed
+    outputs_reader = top.table("outputs", optional=True)
+    outputs = {"recording": True, "report": True}
+    if outputs_reader is not None:
+        for key in list(outputs):
+            value = outputs_reader.boolean(key, optional=True)
+            if value is not None:
+                outputs[key] = value
+        outputs_reader.finish()
+    top.finish()
+    if not problems and not studies:
+        problems.append(
+            Problem("(document)", "(no study)", f"name at least one study table: {', '.join(STUDIES)}")
+        )
+    if vehicle_path is not None and vary_key is not None and not problems:
+        _check_vary(path, vehicle_path, vary_key, vary_values, problems)
+    if problems:
+        raise InputFileError(str(path), problems)
+    return Scenario(name, description, path.resolve(), vehicle_path, vary_key, vary_values, studies, outputs)
+
+
+def _check_vary(path: Path, vehicle_path: Path, key: str, values, problems: list[Problem]) -> None:
+    """Every loading value must give a valid vehicle (checked now, so that nothing runs if not)."""
+    from ._vehicle_file import load_vehicle
+
+    for value in values:
+        try:
+            load_vehicle(vehicle_path, overrides={key: value})
+        except InputFileError as error:
+            for p in error.problems:
+                problems.append(
+                    Problem(f"vary ({key} = {value:g})", f"{error.source}: {p.key}: {p.value}", p.rule)
+                )
+            return
+        except InvalidInputError as error:
+            problems.append(Problem("vary.key", f'"{key}"', str(error)))
+            return
