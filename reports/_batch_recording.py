@@ -20,6 +20,7 @@ diagram; further tabs hold the Fig. 5 cases, the eigenvalue loci and the inputs.
 
 from __future__ import annotations
 
+import re
 import tomllib
 from pathlib import Path
 
@@ -56,10 +57,8 @@ def _label(run) -> str:
     """The run's identifier without its study and engine parts (an entity-path segment)."""
     parts = run.run_id.split("__")[1:]
     engine = run.parameters.get("engine")
-    return (
-        "_".join(p for p in parts if p != engine).replace("=", "").replace(".", "p").replace("-", "m")
-        or "run"
-    )
+    text = "_".join(p for p in parts if p != engine).replace("=", "").replace(".", "p").replace("-", "m")
+    return re.sub(r"[^A-Za-z0-9_]", "_", text) or "run"
 
 
 def _log_fig5(rec, run) -> list[str]:

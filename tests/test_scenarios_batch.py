@@ -1,0 +1,222 @@
+"""Scenario files and batches: validation, resume, failures kept, parallelism-independent results."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from combistab.scenarios import InputFileError, bundled_vehicle
+from combistab.scenarios._batch import run_batch
+from combistab.scenarios._scenario import load_scenario
+
+VEHICLE = bundled_vehicle()
+
+
+def scenario_text(extra: str = "") -> str:
+    return f"""
+        name = "small"
+        description = "two engines, two speeds, a loading pair"
+        vehicle = "{VEHICLE}"
+
+        [vary]
+        key = "units[1].cm_x_m"
+        values = [-6.596, -6.2]
+
+        [predict]
+        orders = [3]
+
+        [simulate]
+        engines = ["native", "truncated"]
+        speeds_mps = [22.0, 26.0]
+        disturbances = [{{ phi_1 = 0.01 }}, {{ phi_1 = 0.4 }}]
+        duration_s = 20.0
+        {extra}
+        """
+
+
+def test_every_problem_of_a_scenario_is_reported_at_once(write_toml):
+    path = write_toml(
+        """
+        vehicle = "no_such_vehicle.toml"
+        colour = "red"
+
+        [simulate]
+        engines = ["native", "bullet"]
+        speeds_mps = [22.0, -1.0]
+        disturbances = [{ psi = 0.1 }]
+
+        [fig5]
+        engines = ["native"]
+        lambdas_mps = [2.0]
+
+        [outputs]
+        recording = "yes"
+        """
+    )
+    with pytest.raises(InputFileError) as caught:
+        load_scenario(path)
+    lines = caught.value.lines()
+    source = str(path)
+    expected = [
+        f'{source}: vehicle: "no_such_vehicle.toml": no such file',
+        f'{source}: simulate.engines[1]: "bullet": unknown engine; valid: exudyn, mujoco, native, truncated',
+        f"{source}: simulate.speeds_mps[1]: -1.0: must be > 0",
+        f"{source}: simulate.disturbances[0].psi: 0.1: unknown state; valid: phi_i, dphi_i (i >= 1), v, r",
+        f"{source}: fig5.lambdas_mps[0]: 2.0: must be < 0 (the stable side of V_c)",
+        f'{source}: outputs.recording: "yes": must be a boolean (true or false), not a string',
+        f'{source}: colour: "red": unknown key; valid keys:',
+    ]
+    for start in expected:
+        assert any(line.startswith(start) for line in lines), (start, lines)
+    assert len(lines) == len(expected)
+
+
+def test_cli_rejects_a_bad_scenario_and_runs_nothing(write_toml, tmp_path):
+    path = write_toml(scenario_text(extra="budget = 3"))
+    out = tmp_path / "out"
+    run = subprocess.run(
+        [sys.executable, "-m", "combistab.scenarios", "run", str(path), "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode == 2
+    assert "simulate.budget: 3: unknown key; valid keys: budget_s, disturbances" in run.stderr
+    assert not out.exists()
+
+
+def test_a_bad_loading_value_is_caught_before_anything_runs(write_toml):
+    path = write_toml(
+        f"""
+        vehicle = "{VEHICLE}"
+        [vary]
+        key = "units[1].mass_kg"
+        values = [25400.0, -5.0]
+        [predict]
+        """
+    )
+    with pytest.raises(
+        InputFileError, match=r"vary \(units\[1\]\.mass_kg = -5\): .*units\[1\]\.mass_kg: -5\.0"
+    ):
+        load_scenario(path)
+
+
+def _comparable(out_dir: Path) -> dict:
+    """Every stored run's status, document and arrays, without wall-clock figures."""
+    runs = {}
+    for path in sorted((out_dir / "runs").glob("*.json")):
+        record = json.loads(path.read_text())
+        document = record["document"]
+        document.pop("wall_seconds", None)
+        npz = path.with_suffix(".npz")
+        arrays = dict(np.load(npz)) if npz.exists() else {}
+        runs[record["run_id"]] = (record["status"], json.dumps(document, sort_keys=True), arrays)
+    return runs
+
+
+@pytest.fixture(scope="module")
+def serial_batch(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("serial")
+    path = folder / "small.toml"
+    path.write_text(textwrap.dedent(scenario_text()))
+    summary = run_batch(load_scenario(path), folder / "out", jobs=1, progress=None)
+    return path, folder / "out", summary
+
+
+def test_batch_records_diverged_runs_as_results(serial_batch):
+    _, out, summary = serial_batch
+    # 2 loadings x (1 predict + 2 engines x 2 speeds x 2 disturbances)
+    assert summary.total == 18 and summary.skipped == 0
+    index = json.loads((out / "batch.json").read_text())
+    statuses = {r["run_id"]: r["status"] for r in index["runs"]}
+    # 0.4 rad is far beyond the unstable cycle (0.16 rad at 22 m/s), where the cubic truncation
+    # blows up in finite time: the truncated runs diverge, and are kept as results.
+    for loading in ("-6.596", "-6.2"):
+        for speed in ("22", "26"):
+            assert statuses[f"simulate__units[1].cm_x_m={loading}__truncated__V={speed}__d1"] == "diverged"
+            assert statuses[f"simulate__units[1].cm_x_m={loading}__native__V={speed}__d0"] == "completed"
+    assert summary.failed == 0
+
+
+def test_results_do_not_depend_on_the_parallelism(serial_batch, tmp_path):
+    path, serial_out, _ = serial_batch
+    parallel_out = tmp_path / "parallel"
+    run_batch(load_scenario(path), parallel_out, jobs=2, progress=None)
+    serial, parallel = _comparable(serial_out), _comparable(parallel_out)
+    assert serial.keys() == parallel.keys()
+    for run_id in serial:
+        assert serial[run_id][:2] == parallel[run_id][:2], run_id
+        for name, array in serial[run_id][2].items():
+            np.testing.assert_array_equal(array, parallel[run_id][2][name], err_msg=f"{run_id}: {name}")
+
+
+def test_rerun_skips_what_is_done_and_retries_what_failed(write_toml, tmp_path):
+    # phi_2 is not a state of a two-unit vehicle: those runs fail; the others must finish.
+    text = scenario_text().replace("{ phi_1 = 0.4 }", "{ phi_2 = 0.4 }")
+    path = write_toml(text.replace("values = [-6.596, -6.2]", "values = [-6.596]"))
+    scenario = load_scenario(path)
+    out = tmp_path / "out"
+    first = run_batch(scenario, out, jobs=1, progress=None)
+    # 1 predict + 2 engines x 2 speeds x 2 disturbances, of which the phi_2 half fails.
+    assert first.statuses == {"completed": 5, "failed": 4}
+    failed = json.loads(
+        (out / "runs" / "simulate__units[1].cm_x_m=-6.596__native__V=22__d1.json").read_text()
+    )
+    assert "disturbance state 'phi_2' is not a state" in failed["document"]["error"]
+    done = out / "runs" / "simulate__units[1].cm_x_m=-6.596__native__V=22__d0.json"
+    stamp = done.stat().st_mtime_ns
+    second = run_batch(scenario, out, jobs=1, progress=None)
+    assert second.skipped == 5 and second.statuses == first.statuses
+    assert done.stat().st_mtime_ns == stamp  # not rewritten
+    done.unlink()
+    third = run_batch(scenario, out, jobs=1, progress=None)
+    assert third.skipped == 4 and done.exists()
+
+
+def test_dask_cluster_gives_the_same_results(serial_batch, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    path, serial_out, _ = serial_batch
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
+        out = tmp_path / "dask"
+        summary = run_batch(load_scenario(path), out, scheduler=cluster.scheduler_address, progress=None)
+    assert summary.total == 18 and summary.failed == 0
+    serial, remote = _comparable(serial_out), _comparable(out)
+    assert serial.keys() == remote.keys()
+    for run_id in serial:
+        assert serial[run_id][:2] == remote[run_id][:2], run_id
+
+
+def test_report_and_recording_from_stored_runs(serial_batch):
+    import rerun as rr
+    from combistab.reports import build_report
+
+    _, out, _ = serial_batch
+    written = {p.name for p in build_report(out)}
+    assert {
+        "report.md",
+        "small.rrd",
+        "stability_boundary.png",
+        "simulations.png",
+        "eigenvalues.png",
+    } <= written
+    report = (out / "report.md").read_text()
+    assert "| units[1].cm_x_m = -6.596 | 3 | 24.206176 |" in report
+    phi = {}
+    for chunk in rr.chunk.RrdReader(str(out / "small.rrd")).stream():
+        batch = chunk.to_record_batch()
+        if chunk.entity_path.endswith("/articulation/phi_1") and "Scalars:scalars" in batch.schema.names:
+            phi.setdefault(chunk.entity_path, []).extend(
+                v[0] for v in batch.column("Scalars:scalars").to_pylist()
+            )
+    # One series per simulate run (2 loadings x 2 engines x 2 speeds x 2 disturbances).
+    assert len(phi) == 16
+    stored = np.load(out / "runs" / "simulate__units[1].cm_x_m=-6.2__truncated__V=26__d0.npz")
+    entity = "/runs/truncated/units_1_pcm_x_mm6p2_V26_d0/articulation/phi_1"
+    assert entity in phi, sorted(phi)
+    np.testing.assert_array_equal(phi[entity], stored["x"][:, 0])
