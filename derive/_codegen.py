@@ -7,8 +7,10 @@ state order, V the forward speed [m/s], p of shape (n_parameters,) in parameter 
 
 Full equations (module ``full``):
     ``rhs(y, V, p) -> ydot`` and ``jacobian(y, V, p) -> d ydot / d y`` (n, n);
-    ``tyre_outputs(y, V, p) -> (tan_slip, force)`` per lumped wheel (model tyre order) and
-    ``drive_force(y, V, p)`` [N], the force that holds V. The dynamical rows
+    ``tyre_outputs(y, V, p) -> (tan_slip, force)`` per lumped wheel (model tyre order),
+    ``wheel_longitudinal_velocities(y, V, p)`` [m/s] (the slip denominators: a wheel rolls
+    backwards when its value is not positive) and ``drive_force(y, V, p)`` [N], the force that
+    holds V. The dynamical rows
     solve M(q) u' = F(q, u) by LU (``numpy.linalg.solve``); the Jacobian uses
     d u'/d y_j = M^-1 (dF/dy_j - (dM/dy_j) u'). NumPy functions are used throughout, so complex
     states work too (for complex-step and Cauchy-integral Taylor coefficients).
@@ -305,6 +307,10 @@ def full_source(equations: KaneEquations, digest: str) -> str:
         f"    return np.array([{', '.join(map(str, slips))}], dtype=dtype), "
         f"np.array([{', '.join(map(str, forces))}], dtype=dtype)"
     )
+    longitudinal_lines = unpack + emit([(f"_u{k}", den) for k, den in enumerate(equations.slip_denominators)])
+    longitudinal_lines.append(
+        f"    return np.array([{', '.join(f'_u{k}' for k in range(len(slips)))}], dtype=dtype)"
+    )
     drive = equations.drive_force.subs(dict(zip(equations.tyre_forces_symbols, forces, strict=True)))
     drive_lines = list(outputs_prefix)
     drive_lines.append(f"    _rates = rhs(y, V, p)[{n_q}:]")
@@ -333,6 +339,9 @@ def full_source(equations: KaneEquations, digest: str) -> str:
         "def tyre_outputs(y, V, p):\n"
         '    """(tan(slip angle), lateral force [N]) of every lumped wheel, each shape (n_tyres,)."""\n'
         "    dtype = _dtype(y)\n" + "\n".join(tyre_lines) + "\n\n\n"
+        "def wheel_longitudinal_velocities(y, V, p):\n"
+        '    """Velocity [m/s] of every lumped wheel along its unit\'s x axis, shape (n_tyres,)."""\n'
+        "    dtype = _dtype(y)\n" + "\n".join(longitudinal_lines) + "\n\n\n"
         "def drive_force(y, V, p):\n"
         '    """The longitudinal force [N] on the first body that holds the forward speed V."""\n'
         "    dtype = _dtype(y)\n" + "\n".join(drive_lines) + "\n"

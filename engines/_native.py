@@ -82,6 +82,16 @@ class NativeEngine(Engine):
             return field(y)
 
         events = [self._jackknife_event(i) for i in self._articulation] + [self._rolling_event(speed)]
+        # Terminal events need a sign change: a start already out of range is caught here.
+        outside = [k for k, event in enumerate(events) if not event(0.0, initial_state) > 0]
+        if outside:
+            what = (
+                "an articulation angle reached 90 degrees (jackknife)"
+                if outside[0] < len(events) - 1
+                else "a wheel's longitudinal velocity reached zero (slip angle past 90 degrees)"
+            )
+            state = np.asarray(initial_state, dtype=float)[None, :]
+            return sample_times[:1], state, Status.DIVERGED, f"diverged at t = 0.0000 s: {what}", calls
         try:
             solution = solve_ivp(
                 rhs,
@@ -142,13 +152,9 @@ class NativeEngine(Engine):
         full, p = self._derivation.full, self._parameters
 
         def event(t, y):
-            # cos(slip) of the worst wheel > 0 while every wheel rolls forward.
-            tan_slip, _ = full.tyre_outputs(y, speed, p)
-            return (
-                float(np.min(1.0 / np.sqrt(1.0 + tan_slip**2))) - 1e-6
-                if np.all(np.isfinite(tan_slip))
-                else -1.0
-            )
+            # The slowest wheel's longitudinal velocity [m/s]: > 0 while every wheel rolls forward.
+            velocities = full.wheel_longitudinal_velocities(y, speed, p)
+            return float(np.min(velocities)) if np.all(np.isfinite(velocities)) else -1.0
 
         event.terminal = True
         return event

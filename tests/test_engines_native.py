@@ -64,6 +64,16 @@ def test_large_disturbance_above_critical_speed_diverges_without_exception(nativ
     assert result.t[-1] < 60.0
 
 
+def test_a_start_outside_the_model_range_diverges_at_once(native):
+    # At 3 m/s a 0.5 rad/s articulation rate at 1.5 rad swings the trailer axle backwards: its
+    # longitudinal velocity is negative at t = 0, where no event can see a sign change.
+    result = native.run(3.0, [1.5, 0.0, 0.0, 0.5], 1.0)
+    assert result.status is Status.DIVERGED and len(result.t) == 1
+    assert result.message == (
+        "diverged at t = 0.0000 s: a wheel's longitudinal velocity reached zero (slip angle past 90 degrees)"
+    )
+
+
 def test_budget_ends_the_run_with_timeout(native):
     result = native.run(20.0, [0.0, 0.0, 0.0, 0.01], 60.0, budget_s=1e-9)
     assert result.status is Status.TIMEOUT and "budget" in result.message
