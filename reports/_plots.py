@@ -63,15 +63,15 @@ def stability_boundary(results, path: Path) -> Path | None:
         mask = np.array([k == kind for k in kinds])
         if mask.any():
             ax.plot(values[mask], speeds[mask], marker, ms=4, mfc="none", color="k", ls="none", label=kind)
-    for run in results.of("onset"):
-        if run.status == "completed" and run.loading:
-            engine = run.parameters["engine"]
-            ax.plot(
-                run.loading[1], run.document["onset_speed_mps"], "x", color=ENGINE_COLOURS.get(engine), ms=8
-            )
+    onsets = [r for r in results.of("onset") if r.status == "completed" and r.loading]
+    for run in onsets:
+        colour = ENGINE_COLOURS.get(run.parameters["engine"])
+        ax.plot(run.loading[1], run.document["onset_speed_mps"], "x", color=colour, ms=8)
     ax.set_xlabel(key)
     ax.set_ylabel("critical speed V_c [m/s]")
-    ax.set_title(f"{results.name}: stability boundary (x: simulated onset per engine)")
+    ax.set_title(
+        f"{results.name}: stability boundary" + (" (x: simulated onset per engine)" if onsets else "")
+    )
     ax.grid(alpha=0.3)
     ax.legend()
     return _save(plt, figure, path)
