@@ -220,3 +220,33 @@ def test_report_and_recording_from_stored_runs(serial_batch):
     entity = "/runs/truncated/units_1_pcm_x_mm6p2_V26_d0/articulation/phi_1"
     assert entity in phi, sorted(phi)
     np.testing.assert_array_equal(phi[entity], stored["x"][:, 0])
+
+
+def test_check_passes_on_the_default_vehicle_and_fails_a_wrong_tolerance(tmp_path):
+    from combistab.scenarios import load_vehicle
+    from combistab.scenarios._check import Check, check_lines, run_check
+
+    vehicle = load_vehicle(VEHICLE)
+    checks = run_check(vehicle, engines=("native", "truncated"), with_auto=False)
+    assert [c.name for c in checks] == ["onset native", "onset truncated"]
+    assert all(c.passed for c in checks)
+    # A failing comparison is reported as such, with the verdict line naming it.
+    lines = check_lines(vehicle, [*checks, Check("onset made-up", 25.0, checks[0].reference, 1e-3, False)])
+    assert lines[-1] == "FAILED: onset made-up"
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "combistab.scenarios",
+            "check",
+            str(VEHICLE),
+            "--engines",
+            "native,bullet",
+            "--no-auto",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode == 3, run.stderr
+    assert "onset bullet" in run.stdout and "FAIL  (ValueError: Invalid engine 'bullet'" in run.stdout
+    assert run.stdout.splitlines()[-1] == "FAILED: onset bullet"
