@@ -128,7 +128,8 @@ class Engine:
         if not 0 < sample_step <= duration:
             raise ValueError(f"sample_step must be in (0, duration], got {sample_step!r}")
         state = _check_state(initial_state, len(self.state_names))
-        samples = np.arange(0.0, duration + 0.5 * sample_step, sample_step)
+        # k * sample_step up to the duration (rounding may not carry a sample past it).
+        samples = sample_step * np.arange(int(np.floor(duration / sample_step + 1e-9)) + 1)
         start = time.perf_counter()
         times, states, status, message, cost = self._run_impl(
             float(speed), state, float(duration), samples, budget_s

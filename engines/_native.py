@@ -18,6 +18,9 @@ from scipy.integrate import solve_ivp
 
 from ._engine import JACKKNIFE_RAD, Engine, Status
 
+CHUNK_SAMPLES = 1000
+"""Samples per solve_ivp call (10 s at the default 0.01 s); the budget is checked within each."""
+
 UNBOUNDED_STATE = 1e3
 """A state component [rad, m/s, rad/s] this large is far outside any motion the model describes."""
 
@@ -92,20 +95,38 @@ class NativeEngine(Engine):
             )
             state = np.asarray(initial_state, dtype=float)[None, :]
             return sample_times[:1], state, Status.DIVERGED, f"diverged at t = 0.0000 s: {what}", calls
-        try:
-            solution = solve_ivp(
-                rhs,
-                (0.0, duration),
-                initial_state,
-                method=self.method,
-                rtol=self.rtol,
-                atol=self.atol,
-                t_eval=sample_times,
-                events=events,
-            )
-        except _BudgetSpent:
-            return np.zeros(0), np.zeros((0, len(initial_state))), Status.TIMEOUT, "", calls
-        times, states = solution.t, solution.y.T
+        # Integrated in chunks of CHUNK_SAMPLES samples, so that a run over its budget still
+        # returns the samples it reached.
+        pieces_t, pieces_y = [], []
+        start, state = 0, np.asarray(initial_state, dtype=float)
+        while True:
+            stop = min(start + CHUNK_SAMPLES, len(sample_times) - 1)
+            t_end = float(sample_times[stop]) if stop < len(sample_times) - 1 else duration
+            chunk = sample_times[start : stop + 1]
+            try:
+                solution = solve_ivp(
+                    rhs,
+                    (float(sample_times[start]), t_end),
+                    state,
+                    method=self.method,
+                    rtol=self.rtol,
+                    atol=self.atol,
+                    t_eval=chunk,
+                    events=events,
+                )
+            except _BudgetSpent:
+                solution = None
+                break
+            first = 0 if start == 0 else 1  # the chunk's first sample ends the previous chunk
+            pieces_t.append(solution.t[first:])
+            pieces_y.append(solution.y.T[first:])
+            if solution.status != 0 or stop == len(sample_times) - 1:
+                break
+            start, state = stop, solution.y[:, -1]
+        times = np.concatenate(pieces_t) if pieces_t else np.zeros(0)
+        states = np.concatenate(pieces_y) if pieces_y else np.zeros((0, len(initial_state)))
+        if solution is None:
+            return times, states, Status.TIMEOUT, "", calls
         if solution.status == 1:
             t_stop = min(t[0] for t in solution.t_events if len(t))
             kind = [k for k, t in enumerate(solution.t_events) if len(t) and t[0] == t_stop][0]
