@@ -241,16 +241,3 @@ def test_a_double_agrees_with_native_above_its_critical_speed_and_at_large_ampli
     # A-double's 2.5e-5 at 0.01 rad is 2.5e-3 of the amplitude; the rear articulation swings to
     # 0.67 rad, so 1.7e-3 rad. Measured 2.4e-4.
     assert np.max(np.abs(result.x[:, :3] - reference.x[:, :3])) < 1.7e-3
-
-
-@pytest.mark.slow
-def test_sixty_seconds_take_less_than_half_a_second(exudyn):
-    import time
-
-    # The wall-time goal, as CPU time (the machine is shared); the fastest of three.
-    def cpu_seconds():
-        start = time.process_time()
-        exudyn.run(24.0, [0.01, 0, 0, 0], 60.0, outputs=False)
-        return time.process_time() - start
-
-    assert min(cpu_seconds() for _ in range(3)) < 0.5

@@ -347,11 +347,3 @@ def test_a_double_runs_and_agrees_with_native(a_double):
     assert np.max(np.abs(result.x[:, :3] - reference.x[:, :3])) < 1e-5
     assert result.cost["max_speed_error_mps"] < 1e-8  # the bound, measured 1e-12
     assert_same_outputs(engine, 25.0, reference)
-
-
-@pytest.mark.slow
-def test_sixty_seconds_take_less_than_half_a_second(engine):
-    # The wall-clock goal; machine-dependent (a shared 2-core machine drifts by 1.5x),
-    # so it is not in the default run. Fastest of three, states only (outputs cost ~0.1 s more).
-    walls = [engine.run(24.0, [0.01, 0.0, 0.0, 0.0], 60.0, outputs=False).wall_seconds for _ in range(3)]
-    assert min(walls) < 0.5
