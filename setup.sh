@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Set up combistab on this machine and run one of its jobs.
 #
-#   ./setup.sh run         set up, then run the main job on the bundled default vehicle
-#   ./setup.sh test        set up, then run the default (fast) test suite   [CI runs this]
+#   ./setup.sh run         set up, then run the main job: the bundled quick scenario batch
+#   ./setup.sh test        set up, run the default (fast) tests, then the CI gate   [CI runs this]
 #   ./setup.sh test-slow   set up, then run the tests marked slow
 #   ./setup.sh install     set up only
 #   ./setup.sh screenshot FILE.rrd [PNG]
@@ -66,18 +66,22 @@ install_python_environment() {
 }
 
 main_job() {
-  local cli="$VENV/bin/combistab" vehicle=scenarios/vehicles/tractor_semitrailer.toml
   echo "== combistab validate scenarios/vehicles/*.toml"
-  "$cli" validate scenarios/vehicles/*.toml
+  "$VENV/bin/combistab" validate scenarios/vehicles/*.toml
   echo
-  echo "== combistab loads $vehicle"
-  "$cli" loads "$vehicle"
+  echo "== combistab run quick (the bundled default scenario; report in reports/quick/)"
+  "$VENV/bin/combistab" run quick "$@"
+}
+
+test_job() {
+  "$VENV/bin/python" -m pytest "$@"
   echo
-  echo "== combistab derive $vehicle --order 3"
-  "$cli" derive "$vehicle" --order 3
-  echo
-  echo "== combistab predict $vehicle --order 5"
-  "$cli" predict "$vehicle" --order 5
+  # The CI gate: predicted vs AUTO-07p vs every engine's simulated onset speed.
+  local vehicle
+  for vehicle in scenarios/vehicles/tractor_semitrailer.toml scenarios/vehicles/a_double.toml; do
+    echo "== combistab check $vehicle"
+    "$VENV/bin/combistab" check "$vehicle"
+  done
 }
 
 job="${1:-run}"
@@ -96,8 +100,8 @@ install_debian_packages
 install_python_environment
 
 case "$job" in
-  run) main_job ;;
-  test) exec "$VENV/bin/python" -m pytest "$@" ;;
+  run) main_job "$@" ;;
+  test) test_job "$@" ;;
   test-slow)
     status=0
     "$VENV/bin/python" -m pytest -m slow "$@" || status=$?

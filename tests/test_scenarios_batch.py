@@ -190,6 +190,8 @@ def test_dask_cluster_gives_the_same_results(serial_batch, tmp_path):
     assert serial.keys() == remote.keys()
     for run_id in serial:
         assert serial[run_id][:2] == remote[run_id][:2], run_id
+        for name, array in serial[run_id][2].items():
+            np.testing.assert_array_equal(array, remote[run_id][2][name], err_msg=f"{run_id}: {name}")
 
 
 def test_report_and_recording_from_stored_runs(serial_batch):
