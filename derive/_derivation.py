@@ -123,12 +123,22 @@ def model_description(model: MultibodyModel) -> str:
 
 
 def _source_digest() -> str:
-    """sha256 of this package's and the tyre models' source files (code changes invalidate)."""
+    """sha256 of the code the generated files depend on (its changes invalidate the cache).
+
+    That is derive/'s own modules and the tyre plug-in (the interface, its arithmetic and every
+    registered model's module), not the engines or the benchmarks.
+    """
+    import inspect
+
+    from combistab.engines import _tyre, _tyre_math
+    from combistab.engines._tyre import TYRE_MODELS
+
+    paths = sorted(Path(__file__).parent.glob("_*.py"))
+    paths += [Path(inspect.getsourcefile(module)) for module in (_tyre, _tyre_math)]
+    paths += sorted({Path(inspect.getsourcefile(type(model))) for model in TYRE_MODELS.values()})
     digest = hashlib.sha256()
-    roots = [Path(__file__).parent, Path(__file__).parent.parent / "engines"]
-    for root in roots:
-        for path in sorted(root.glob("*.py")):
-            digest.update(path.name.encode() + path.read_bytes())
+    for path in paths:
+        digest.update(path.name.encode() + path.read_bytes())
     return digest.hexdigest()
 
 

@@ -4,9 +4,24 @@
 generated full equations), ``truncated`` (the order-3/5 truncated form), ``exudyn`` and
 ``mujoco`` (each built from the vehicle file and the tyre plug-in alone). Every engine and
 ``derive/`` use the same registered tyre model. Also: growth rates and onset speeds from runs,
-the disturbance threshold below V_c (Fig. 5), and periodic orbits by shooting.
+the disturbance threshold below V_c (Fig. 5), periodic orbits by shooting, and AUTO-07p
+continuation: Hopf points, cycle branches, folds, generalized-Hopf points.
 """
 
+from ._auto import AutoError as AutoError
+from ._auto import AutoNotInstalledError as AutoNotInstalledError
+from ._auto_cycles import ContinuationResult as ContinuationResult
+from ._auto_cycles import ContinuationSettings as ContinuationSettings
+from ._auto_cycles import Cycle as Cycle
+from ._auto_cycles import CycleBranch as CycleBranch
+from ._auto_cycles import HopfPoint as HopfPoint
+from ._auto_cycles import ShootingComparison as ShootingComparison
+from ._auto_cycles import continuation as continuation
+from ._auto_cycles import cycles_lines as cycles_lines
+from ._auto_cycles import model_continuation as model_continuation
+from ._auto_cycles import shooting_check as shooting_check
+from ._auto_generalized_hopf import GeneralizedHopfResult as GeneralizedHopfResult
+from ._auto_generalized_hopf import generalized_hopf as generalized_hopf
 from ._engine import Engine as Engine
 from ._engine import RunResult as RunResult
 from ._engine import Status as Status
@@ -32,6 +47,20 @@ from ._tyre import TyreModel as TyreModel
 from ._tyre import tyre_model as tyre_model
 
 __all__ = [
+    "AutoError",
+    "AutoNotInstalledError",
+    "ContinuationResult",
+    "ContinuationSettings",
+    "Cycle",
+    "CycleBranch",
+    "GeneralizedHopfResult",
+    "HopfPoint",
+    "ShootingComparison",
+    "continuation",
+    "cycles_lines",
+    "generalized_hopf",
+    "model_continuation",
+    "shooting_check",
     "CROSS_CHECK_ENGINES",
     "ENGINES",
     "Engine",

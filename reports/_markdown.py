@@ -80,6 +80,16 @@ def report_markdown(results, plots: list[str]) -> str:
                 rows.append(
                     [_loading(run), "Hopf", _number(speed), _number(predicted), _relative(speed, predicted)]
                 )
+            if not d.get("folds") and _predicted_fold(results, run) is not None:
+                rows.append(
+                    [
+                        _loading(run),
+                        "fold of cycles",
+                        "none on the branch",
+                        _number(_predicted_fold(results, run)),
+                        "-",
+                    ]
+                )
             for fold in d.get("folds", []):
                 predicted_fold = _predicted_fold(results, run)
                 rows.append(
@@ -92,6 +102,18 @@ def report_markdown(results, plots: list[str]) -> str:
                     ]
                 )
         lines += _table(["loading", "point", "AUTO [m/s]", "predicted [m/s]", "rel. diff"], rows)
+        amplitude_rows = []
+        for run in cycles:
+            amplitude_rows += _amplitude_rows(results, run)
+        if amplitude_rows:
+            lines += [
+                "Limit-cycle amplitude of phi_1 [rad] on AUTO-07p's branch vs the normal form, below V_c:",
+                "",
+            ]
+            lines += _table(
+                ["loading", "V - V_c [m/s]", "AUTO", "order 3", "rel. diff", "order 5", "rel. diff"],
+                amplitude_rows,
+            )
     onsets = [r for r in results.of("onset")]
     if onsets:
         lines += ["## Simulated onset speed vs predicted V_c", ""]
@@ -212,3 +234,33 @@ def _predicted_critical(results, run):
 
 def _predicted_fold(results, run):
     return _predicted(results, run, "fold_speed_mps", "order5")
+
+
+def _amplitude_rows(results, run) -> list[list[str]]:
+    """AUTO's cycles at V_c + the stored offsets (its labelled solutions) vs the order-3/5 predictions."""
+    import numpy as np
+    from combistab.scenarios._run_execution import COMPARISON_OFFSETS_MPS
+
+    critical = _predicted_critical(results, run)
+    predict = next(
+        (p for p in results.of("predict") if p.status == "completed" and p.loading == run.loading), None
+    )
+    labelled = run.document.get("labelled_cycles") or []
+    if critical is None or predict is None or not labelled:
+        return []
+    arrays = predict.arrays()
+    rows = []
+    for k, offset in enumerate(COMPARISON_OFFSETS_MPS):
+        matches = [c for c in labelled if abs(c["speed_mps"] - (critical + offset)) <= 1e-6 * critical]
+        if not matches:
+            continue
+        auto = next(iter(matches[0]["amplitude_rad"].values()))
+        predicted = []
+        for o in (3, 5):
+            values = arrays.get(f"order{o}_unstable_at_offsets_rad")
+            predicted.append(None if values is None or not np.isfinite(values[k, 0]) else float(values[k, 0]))
+        rows.append(
+            [_loading(run), f"{offset:+g}", f"{auto:.6f}"]
+            + [x for p in predicted for x in (_number(p), _relative(p, auto))]
+        )
+    return rows

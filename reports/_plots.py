@@ -105,22 +105,16 @@ def amplitude_branches(results, path: Path) -> Path | None:
             first = next(iter(branch["amplitude_rad"]))
             amplitude = np.asarray(branch["amplitude_rad"][first], dtype=float)
             stable = np.asarray(branch["stable"], dtype=bool)
-            ax.plot(
-                speeds,
-                np.where(stable, amplitude, np.nan),
-                "-",
-                color="tab:red",
-                lw=2,
-                label="AUTO-07p, stable",
-            )
-            ax.plot(
-                speeds,
-                np.where(~stable, amplitude, np.nan),
-                ":",
-                color="tab:red",
-                lw=2,
-                label="AUTO-07p, unstable",
-            )
+            for mask, style, kind in ((stable, "-", "stable"), (~stable, ":", "unstable")):
+                if mask.any():
+                    ax.plot(
+                        speeds,
+                        np.where(mask, amplitude, np.nan),
+                        style,
+                        color="tab:red",
+                        lw=2,
+                        label=f"AUTO-07p, {kind}",
+                    )
     shooting_done = False
     for run in thresholds:
         document = run.document

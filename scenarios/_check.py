@@ -78,13 +78,11 @@ def run_check(vehicle, *, engines: tuple[str, ...], with_auto: bool = True) -> l
 
 
 def _auto_check(vehicle, critical: float) -> Check:
-    try:
-        from combistab.engines import AutoNotInstalled, continuation
-    except ImportError:
-        return Check("AUTO Hopf", None, critical, AUTO_RELATIVE_TOLERANCE, None, "continuation not available")
+    from combistab.engines import AutoNotInstalledError, continuation
+
     try:
         result = continuation(vehicle)
-    except AutoNotInstalled as error:
+    except AutoNotInstalledError as error:
         return Check("AUTO Hopf", None, critical, AUTO_RELATIVE_TOLERANCE, None, f"skipped: {error}")
     except Exception as error:  # noqa: BLE001 - reported as a failed check
         return Check(

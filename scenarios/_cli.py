@@ -14,6 +14,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 from ._bundled import bundled_vehicles
 from ._cli_batch import EXIT_INTERNAL_ERROR, EXIT_INVALID_INPUT, EXIT_OK, add_batch_parsers
+from ._cli_cycles import add_cycles_parser
 from ._loads_report import loads_document, loads_table
 from ._problems import InputFileError, InvalidInputError
 from ._static_loads import static_loads
@@ -453,6 +454,7 @@ def build_parser() -> argparse.ArgumentParser:
     figure5.add_argument("--json", action="store_true", help="print the JSON document")
     figure5.set_defaults(run=_fig5)
 
+    add_cycles_parser(commands)
     add_batch_parsers(commands)
 
     vehicles = commands.add_parser("vehicles", help="list the bundled vehicle files and their paths")

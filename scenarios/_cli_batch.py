@@ -16,7 +16,7 @@ def _scenario_path(text: str) -> Path:
     from ._bundled import bundled_scenario
 
     path = Path(text)
-    if path.exists() or path.suffix == ".toml":
+    if path.is_file() or path.suffix == ".toml":
         return path
     return bundled_scenario(text)
 

@@ -20,6 +20,9 @@ BRANCH_SPEED_SPAN_MPS = 8.0
 """Predicted amplitude branches are sampled over V_c -+ this span [m/s]."""
 
 BRANCH_SAMPLES = 161
+
+COMPARISON_OFFSETS_MPS = (-0.25, -0.5, -1.0, -2.0, -3.0, -4.0)
+"""Speeds V - V_c [m/s] where the unstable-cycle amplitude is stored exactly (report tables)."""
 EIGENVALUE_SAMPLES = 120
 
 
@@ -63,6 +66,16 @@ def _predict(spec, vehicle) -> tuple[str, dict, dict]:
                     branch[k, int(is_stable)] = [amplitudes[n] for n in names]
             arrays[f"order{order}_branch_speed_mps"] = speeds
             arrays[f"order{order}_branch_amplitude_rad"] = branch
+            # Exact values at fixed offsets from V_c (for tables; the samples above are for plots).
+            at_offsets = np.full((len(COMPARISON_OFFSETS_MPS), len(names)), np.nan)
+            for k, offset in enumerate(COMPARISON_OFFSETS_MPS):
+                stable = prediction.radii_stable(critical + offset)
+                for amplitudes, is_stable in zip(
+                    prediction.amplitudes(critical + offset), stable, strict=True
+                ):
+                    if not is_stable:
+                        at_offsets[k] = [amplitudes[n] for n in names]
+            arrays[f"order{order}_unstable_at_offsets_rad"] = at_offsets
         documents[f"order{order}"] = document
     derivation = derive(vehicle, order=3)
     system = TruncatedSystem(derivation, vehicle_parameter_vector(derivation, vehicle))
@@ -145,11 +158,19 @@ def _fig5(spec, vehicle) -> tuple[str, dict, dict]:
 
 
 def _cycles(spec, vehicle) -> tuple[str, dict, dict]:
-    try:
-        from combistab.engines import continuation
-    except ImportError:
-        raise RuntimeError("the AUTO-07p continuation is not available in this version") from None
-    result = continuation(vehicle, speed_range_mps=spec["parameters"]["speed_range_mps"])
+    from combistab.derive import predict
+    from combistab.engines import continuation
+
+    speed_range = spec["parameters"]["speed_range_mps"]
+    options = {"speed_range_mps": tuple(speed_range)} if speed_range else {}
+    # Exact cycles (AUTO's labelled solutions) where the report compares them with the normal form.
+    critical = predict(vehicle, order=3).critical.speed_mps
+    if critical is not None:
+        low, high = speed_range or (1.0, 60.0)
+        options["labelled_speeds_mps"] = tuple(
+            critical + offset for offset in COMPARISON_OFFSETS_MPS if low < critical + offset < high
+        )
+    result = continuation(vehicle, **options)
     return "completed", result.document(), {}
 
 

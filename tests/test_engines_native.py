@@ -22,7 +22,10 @@ def native(vehicle):
 
 def test_registry_lists_valid_names(vehicle):
     assert sorted(ENGINES) == ["exudyn", "mujoco", "native", "truncated"]
-    with pytest.raises(ValueError, match=r"Invalid engine 'bullet'\. Valid names: \['exudyn', 'mujoco', 'native', 'truncated'\]"):
+    with pytest.raises(
+        ValueError,
+        match=r"Invalid engine 'bullet'\. Valid names: \['exudyn', 'mujoco', 'native', 'truncated'\]",
+    ):
         make_engine("bullet", vehicle)
 
 

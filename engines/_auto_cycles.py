@@ -1,0 +1,706 @@
+"""Limit cycles of a vehicle by AUTO-07p: Hopf points on the straight line, the cycle branch, folds.
+
+Two runs on the generated C model of the full equations (:mod:`._auto`), PAR(1) = V [m/s]:
+
+1. ``equilibrium`` (IPS=1, ICP=[1]): the straight line y = 0 from V = A to B. AUTO marks the
+   Hopf points (HB) and, by the sign of each point number, stability; the stability change at a
+   Hopf point is read from the points before and after it. The frequency is 2 pi / PAR(11).
+2. ``cycles`` (IPS=2, ICP=[1, 11, 21]) from the first Hopf point: the periodic orbits continued
+   in V with their period PAR(11), Floquet stability and folds (LP, ILP=1). Every step is
+   written (NPR=1, without branch directions: IIS=0) so that each point of the branch has its
+   orbit; the amplitude of every articulation angle phi_i is max |phi_i(t)| of the collocation
+   solution (:meth:`~._auto.Solution.max_abs`). The branch stops exactly at A or B (UZSTOP),
+   after ``max_steps`` steps, or where an articulation amplitude (on the mesh, PAR(21) from
+   ``pvls``) reaches ``max_amplitude_rad`` (default pi/2, the jackknife limit of the engines),
+   whichever comes first. Speeds in ``labelled_speeds_mps`` get labelled solutions (UZR), for
+   comparisons at exact speeds (e.g. with shooting or the predictions).
+
+Stability is AUTO's (the sign of its point number: every Floquet multiplier but the trivial one
+inside the unit circle), except on the first stretch next to the Hopf point, where AUTO cannot
+separate the critical multiplier 1 + O(amplitude^2) from the trivial one and calls every orbit
+stable; there the exchange of stability decides (:func:`_floquet_stability`). Branch points of
+cycles are not located (ISP=4: Floquet multipliers, period doublings and tori only): the vehicles
+are mirror-symmetric, and locating a symmetry-breaking branch point let the continuation jump to
+the asymmetric branch (seen on the tractor-semitrailer at 16.15 m/s). Period doublings and torus
+bifurcations found on the way are reported (``secondary``).
+
+Constants chosen here (:class:`ContinuationSettings`): step sizes scale with the problem. On the
+straight line the arclength is |dV|: DSMAX = (B - A) / 200 (Hopf points closer than that may be
+missed), DS = DSMAX / 5. On the cycle branch the arclength mixes dV [m/s] with the L2 norm of
+the change of the orbit (all states, unscaled): DSMAX = 0.002 V_c (0.05 m/s for V_c = 24 m/s;
+five times larger put a fold of the twin trailer 1.3e-4 m/s off), DS = DSMAX / 100,
+DSMIN = 1e-7 DSMAX. Newton tolerances EPSL = EPSU = 1e-10; EPSS = 1e-7 for locating special
+points (AUTO's manual asks for 100 to 1000 times EPSL; with 1e-9 the location of a sharp fold
+failed to converge in ITMX = 20 steps); NTST = 40 mesh intervals of NCOL = 4 collocation points
+with an adaptive mesh (IAD = 3), which agree with shooting to <= 4e-8 in amplitude up to
+1 rad and 5e-7 at pi/2 (tests; NTST = 80 moves them by ~5e-9). ITNW = 10 Newton steps: with
+7, a step just before a sharp fold of the twin trailer failed, AUTO retried it with half the
+step, and then the location of the fold stalled (its test function no longer changed sign
+continuously) and the fold went unlabelled. As a safety net, every reversal of the direction of
+V between two points that AUTO did not label LP is reported (``unlocated_folds``).
+
+:func:`shooting_check` computes cycles again, independently, by shooting on the compiled native
+equations (:func:`~._shooting.periodic_orbit`: Poincare section phi_1 = 0 and Newton), seeded
+from AUTO's orbit; amplitudes there are refined by a local maximisation of the dense output (the
+4001-sample maximum of ``periodic_orbit`` is low by up to ~3e-7 relative).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ._auto import AUTO_DIR, JACOBIANS, MONITOR_PAR, AutoRun, AutoWorkspace, Solution, find_auto
+from ._engine import JACKKNIFE_RAD
+
+MIN_FOLD_AMPLITUDE_RAD = 1e-3
+"""Folds (LP) and turns of V at amplitudes all below this are noise, dropped: next to the Hopf
+point V - V_c ~ (amplitude / kappa)^2 is ~1e-8 m/s at 1e-4 rad, the scatter of AUTO's Hopf
+location between runs (2e-8 m/s), where AUTO reports spurious LPs (seen with small DS) and the
+branch wiggles; at 1e-3 rad it is ~1e-6 m/s, clear of the noise."""
+
+
+@dataclass(frozen=True)
+class ContinuationSettings:
+    """The AUTO constants the continuation chooses (see the module docstring for the reasons).
+
+    ntst, ncol : NTST, NCOL of the cycle branch; newton_tolerance : EPSL = EPSU;
+    special_point_tolerance : EPSS; equilibrium_steps : (B - A) / DSMAX on the straight line;
+    max_steps : NMX of the cycle branch; cycle_step_fraction : DSMAX / V_c on the cycle branch;
+    max_amplitude_rad : stops the cycle branch; jacobian : ``"central"`` or ``"auto"``
+    (:mod:`._auto`).
+    """
+
+    ntst: int = 40
+    ncol: int = 4
+    newton_tolerance: float = 1e-10
+    special_point_tolerance: float = 1e-7
+    equilibrium_steps: int = 200
+    max_steps: int = 1000
+    cycle_step_fraction: float = 0.002
+    max_amplitude_rad: float = JACKKNIFE_RAD
+    jacobian: str = "central"
+
+    def __post_init__(self):
+        if self.jacobian not in JACOBIANS:
+            raise ValueError(f"Invalid jacobian {self.jacobian!r}. Valid choices: {list(JACOBIANS)}")
+        if not 2 <= self.ncol <= 7:
+            raise ValueError(f"ncol must be in 2..7 (AUTO's range), got {self.ncol!r}")
+        for name in ("ntst", "equilibrium_steps", "max_steps"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
+        positive = ("newton_tolerance", "special_point_tolerance", "cycle_step_fraction", "max_amplitude_rad")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+
+
+@dataclass(frozen=True)
+class HopfPoint:
+    """A Hopf point of the straight line: V [m/s], omega [rad/s], and what happens to stability
+    with increasing V: ``"lost"``, ``"gained"`` or ``"unchanged"`` (another pair crossing)."""
+
+    speed_mps: float
+    frequency_rad_s: float
+    stability: str
+    label: int
+
+
+@dataclass(frozen=True)
+class Cycle:
+    """One limit cycle on the branch: V [m/s], period [s], Floquet stability, max |phi_i| [rad]
+    per coupled unit name, and the state where phi_1 crosses 0 upwards (shape (n_states,))."""
+
+    speed_mps: float
+    period_s: float
+    stable: bool
+    amplitude_rad: dict[str, float]
+    section_state: np.ndarray = field(repr=False)
+    label: int = 0
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "speed_mps": self.speed_mps,
+            "period_s": self.period_s,
+            "stable": self.stable,
+            "amplitude_rad": dict(self.amplitude_rad),
+        }
+
+
+@dataclass(frozen=True)
+class CycleBranch:
+    """The cycle branch from the Hopf point, in the order AUTO computed it (n points).
+
+    speed_mps, period_s : shape (n,); stable : shape (n,) bool; amplitude_rad : per coupled unit
+    name, shape (n,) [rad]; section_state : (n, n_states), where phi_1 crosses 0 upwards. The
+    first point is the Hopf point itself (amplitude 0).
+    """
+
+    speed_mps: np.ndarray
+    period_s: np.ndarray
+    stable: np.ndarray
+    amplitude_rad: dict[str, np.ndarray]
+    section_state: np.ndarray = field(repr=False)
+
+    def __post_init__(self):
+        for array in (
+            self.speed_mps,
+            self.period_s,
+            self.stable,
+            self.section_state,
+            *self.amplitude_rad.values(),
+        ):
+            array.setflags(write=False)
+
+    def __len__(self) -> int:
+        return len(self.speed_mps)
+
+    def cycle(self, k: int) -> Cycle:
+        """Point k of the branch as a :class:`Cycle`."""
+        return Cycle(
+            float(self.speed_mps[k]),
+            float(self.period_s[k]),
+            bool(self.stable[k]),
+            {name: float(a[k]) for name, a in self.amplitude_rad.items()},
+            self.section_state[k],
+        )
+
+    def document(self) -> dict[str, Any]:
+        return {
+            "speed_mps": self.speed_mps.tolist(),
+            "period_s": self.period_s.tolist(),
+            "stable": self.stable.tolist(),
+            "amplitude_rad": {name: a.tolist() for name, a in self.amplitude_rad.items()},
+        }
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """One AUTO run: name, exit status, wall time [s], number of points, constants (fort.2)."""
+
+    name: str
+    exit_status: int
+    seconds: float
+    points: int
+    constants: dict = field(repr=False)
+
+
+@dataclass(frozen=True)
+class ContinuationResult:
+    """The continuation of one vehicle (see the module docstring).
+
+    ``exit_status`` is AUTO's: the first non-zero exit status of its runs, else 0.
+    ``working_directory`` is set when the folder was kept (``keep_directory`` or a failure).
+    """
+
+    vehicle: str
+    unit_names: tuple[str, ...]
+    speed_range_mps: tuple[float, float]
+    hopf_points: tuple[HopfPoint, ...]
+    branch: CycleBranch | None
+    folds: tuple[Cycle, ...]
+    labelled: tuple[Cycle, ...]
+    secondary: tuple[tuple[str, float], ...]
+    unlocated_folds: tuple[float, ...]
+    branch_end: str
+    runs: tuple[RunSummary, ...]
+    exit_status: int
+    compile_seconds: float
+    wall_seconds: float
+    settings: ContinuationSettings
+    working_directory: str | None
+    log: tuple[str, ...] = field(repr=False, default=())
+
+    @property
+    def hopf_speeds_mps(self) -> list[float]:
+        return [h.speed_mps for h in self.hopf_points]
+
+    def document(self) -> dict[str, Any]:
+        """The JSON document of ``combistab cycles`` (the CLI contract)."""
+        return {
+            "vehicle": self.vehicle,
+            "speed_range_mps": list(self.speed_range_mps),
+            "hopf_speeds_mps": self.hopf_speeds_mps,
+            "hopf_points": [
+                {"speed_mps": h.speed_mps, "frequency_rad_s": h.frequency_rad_s, "stability": h.stability}
+                for h in self.hopf_points
+            ],
+            "branch": None if self.branch is None else self.branch.document(),
+            "folds": [f.summary() for f in self.folds],
+            "labelled_cycles": [c.summary() for c in self.labelled],
+            "secondary_bifurcations": [{"type": t, "speed_mps": v} for t, v in self.secondary],
+            "unlocated_folds_mps": list(self.unlocated_folds),
+            "branch_end": self.branch_end,
+            "auto_exit_status": self.exit_status,
+            "auto_runs": [
+                {"name": r.name, "exit_status": r.exit_status, "seconds": r.seconds, "points": r.points}
+                for r in self.runs
+            ],
+            "compile_seconds": self.compile_seconds,
+            "wall_seconds": self.wall_seconds,
+            "settings": asdict(self.settings),
+            "working_directory": self.working_directory,
+        }
+
+
+def _equilibrium_constants(speed_range: tuple[float, float], s: ContinuationSettings) -> dict[str, Any]:
+    low, high = speed_range
+    span = high - low
+    return {
+        "IPS": 1,
+        "ICP": [1],
+        "ILP": 0,
+        "ISP": 1,
+        "ISW": 1,
+        "MXBF": 0,
+        "NMX": 10 * s.equilibrium_steps,
+        "NPR": 0,
+        "DS": span / (5 * s.equilibrium_steps),
+        "DSMIN": 1e-9 * span,
+        "DSMAX": span / s.equilibrium_steps,
+        "EPSL": s.newton_tolerance,
+        "EPSU": s.newton_tolerance,
+        "EPSS": s.special_point_tolerance,
+        "ITMX": 20,
+        "ITNW": 7,
+        "RL0": low,
+        "RL1": high,
+    }
+
+
+def _cycle_constants(
+    speed_range: tuple[float, float],
+    critical_speed: float,
+    label: int,
+    labelled_speeds: tuple[float, ...],
+    s: ContinuationSettings,
+) -> dict[str, Any]:
+    low, high = speed_range
+    constants = {
+        "IPS": 2,
+        "IRS": label,
+        "ICP": [1, 11, MONITOR_PAR],
+        "ILP": 1,
+        "ISP": 4,
+        "ISW": 1,
+        "NTST": s.ntst,
+        "NCOL": s.ncol,
+        "IAD": 3,
+        "NMX": s.max_steps,
+        "NPR": 1,
+        "DS": 1e-2 * s.cycle_step_fraction * critical_speed,
+        "DSMIN": 1e-7 * s.cycle_step_fraction * critical_speed,
+        "DSMAX": s.cycle_step_fraction * critical_speed,
+        "EPSL": s.newton_tolerance,
+        "EPSU": s.newton_tolerance,
+        "EPSS": s.special_point_tolerance,
+        "ITMX": 20,
+        "ITNW": 10,
+        "NWTN": 3,
+        "IIS": 0,
+        "RL0": low,
+        "RL1": high,
+        # Stop exactly at the ends of the range (RL0/RL1 alone stop one step past them).
+        "UZSTOP": {1: [low, high], MONITOR_PAR: s.max_amplitude_rad},
+    }
+    if labelled_speeds:
+        constants["UZR"] = {1: [float(v) for v in labelled_speeds]}
+    return constants
+
+
+def _hopf_points(run: AutoRun, speed_range: tuple[float, float]) -> tuple[HopfPoint, ...]:
+    """The Hopf points inside the speed range (AUTO's last step may pass its end), by speed."""
+    low, high = speed_range
+    points = run.points
+    hopf = []
+    for k, point in enumerate(points):
+        if point.type != "HB":
+            continue
+        before = points[k - 1].stable if k > 0 else None
+        after = points[k + 1].stable if k + 1 < len(points) else None
+        if before and after is False:
+            stability = "lost"
+        elif before is False and after:
+            stability = "gained"
+        else:
+            stability = "unchanged"
+        solution = run.solution(point.label)
+        if low <= solution.par(1) <= high:
+            hopf.append(HopfPoint(solution.par(1), 2 * math.pi / solution.par(11), stability, point.label))
+    return tuple(hopf)
+
+
+_MULTIPLIERS = re.compile(r"^\s*\d+\s+(\d+)\s+Multipliers:\s+Stable:\s+(\d+)", re.MULTILINE)
+
+
+def _floquet_stability(run: AutoRun, orbits: list[Solution], hopf: HopfPoint, n_states: int) -> list[bool]:
+    """Stability of each orbit: AUTO's (the sign of its point number), except next to the Hopf point.
+
+    There the critical multiplier is 1 + O(amplitude^2) and AUTO cannot tell it from the trivial
+    one: it counts all n_states multipliers as inside the unit circle (``Stable: n`` in the d.
+    file) and calls the orbit stable. On that first stretch the exchange of stability decides:
+    a small cycle is stable exactly where it coexists with the unstable straight line (V > V_c
+    where stability is lost with increasing V, V < V_c where it is regained).
+    """
+    sign = {p.label: p.stable for p in run.points if p.label}
+    counts = {int(point): int(count) for point, count in _MULTIPLIERS.findall(run.diagnostics)}
+    flags = [sign.get(s.label, False) for s in orbits]
+    for k, solution in enumerate(orbits):
+        if k > 0 and (counts.get(solution.point, 0) != n_states or solution.type == "LP"):
+            break  # AUTO separates the multipliers again, or a fold: the rule holds no further
+        speed = solution.par(1)
+        if hopf.stability == "lost":
+            flags[k] = speed > hopf.speed_mps
+        elif hopf.stability == "gained":
+            flags[k] = speed < hopf.speed_mps
+    if len(flags) > 1:
+        flags[0] = flags[1]  # the Hopf point itself: the limit along the branch
+    return flags
+
+
+def _cycle(solution: Solution, names: tuple[str, ...], stable: bool) -> Cycle:
+    amplitudes = {name: solution.max_abs(i) for i, name in enumerate(names)}
+    try:
+        state = solution.upward_crossing(0) if amplitudes[names[0]] > 0 else np.zeros(solution.n_user)
+    except ValueError:
+        state = np.full(solution.n_user, np.nan)
+    return Cycle(solution.par(1), solution.par(11), stable, amplitudes, state, solution.label)
+
+
+def _unlocated_folds(orbits: list[Solution], cycles: list[Cycle]) -> tuple[float, ...]:
+    """Speeds where V turns between consecutive points with no LP label at the turn (AUTO failed to
+    locate a fold there). As for the folds, turns at amplitudes below
+    :data:`MIN_FOLD_AMPLITUDE_RAD` (noise next to the Hopf point) are ignored."""
+    speeds = np.array([s.par(1) for s in orbits])
+    steps = np.diff(speeds)
+    missed = []
+    for k in range(1, len(steps)):
+        if steps[k - 1] * steps[k] >= 0 or max(cycles[k].amplitude_rad.values()) < MIN_FOLD_AMPLITUDE_RAD:
+            continue
+        if "LP" not in (orbits[k - 1].type, orbits[k].type, orbits[k + 1].type):
+            missed.append(float(speeds[k]))
+    return tuple(missed)
+
+
+def _branch_end(run: AutoRun, speed_range: tuple[float, float], s: ContinuationSettings) -> str:
+    if not run.solutions:
+        return "no solutions written"
+    last = run.solutions[-1]
+    speed = last.par(1)
+    if last.type == "MX":
+        return f"AUTO did not converge (MX) at V = {speed:.6g} m/s"
+    if last.par(MONITOR_PAR) >= s.max_amplitude_rad * (1 - 1e-6):
+        return f"an articulation amplitude reached {s.max_amplitude_rad:.6g} rad at V = {speed:.6g} m/s"
+    low, high = speed_range
+    if min(abs(speed - low), abs(speed - high)) <= 1e-6 * high or not low < speed < high:
+        return f"left the speed range at V = {speed:.6g} m/s"
+    return f"stopped after {len(run.points)} points at V = {speed:.6g} m/s (max_steps)"
+
+
+def continuation(
+    vehicle,
+    *,
+    speed_range_mps: tuple[float, float] = (1.0, 60.0),
+    labelled_speeds_mps: tuple[float, ...] = (),
+    settings: ContinuationSettings | None = None,
+    derivation=None,
+    auto_dir: str | Path = AUTO_DIR,
+    keep_directory: bool = False,
+) -> ContinuationResult:
+    """Hopf points, the cycle branch and its folds for a :class:`~combistab.scenarios.Vehicle`.
+
+    ``derivation`` (any order) provides the generated C; by default it is derived or loaded from
+    the cache at order 3. Raises :class:`~._auto.AutoNotInstalledError` without AUTO-07p (before
+    deriving anything) and :class:`~._auto.AutoError` if its model does not compile; AUTO's own
+    failures are reported in the result (``exit_status``, ``branch_end``).
+    """
+    from combistab.derive import derive, vehicle_parameter_vector
+
+    start = time.perf_counter()
+    find_auto(auto_dir)
+    if derivation is None:
+        derivation = derive(vehicle, order=3)
+    return model_continuation(
+        (derivation.directory / "model.c").read_text(),
+        len(derivation.states),
+        vehicle_parameter_vector(derivation, vehicle),
+        name=vehicle.name,
+        unit_names=tuple(unit.name for unit in vehicle.units[1:]),
+        speed_range_mps=speed_range_mps,
+        labelled_speeds_mps=labelled_speeds_mps,
+        settings=settings,
+        auto_dir=auto_dir,
+        keep_directory=keep_directory,
+        started=start,
+    )
+
+
+def model_continuation(
+    rhs_source: str,
+    n_states: int,
+    parameters: np.ndarray,
+    *,
+    name: str,
+    unit_names: tuple[str, ...],
+    speed_range_mps: tuple[float, float] = (1.0, 60.0),
+    labelled_speeds_mps: tuple[float, ...] = (),
+    settings: ContinuationSettings | None = None,
+    auto_dir: str | Path = AUTO_DIR,
+    keep_directory: bool = False,
+    started: float | None = None,
+) -> ContinuationResult:
+    """:func:`continuation` of any C right-hand side ``combistab_rhs(y, V, p, ydot)``.
+
+    rhs_source : C source defining it and COMBISTAB_N_STATES / COMBISTAB_N_PARAMETERS;
+    parameters : p, shape (n_parameters,); unit_names : names of y[0], y[1], ... whose
+    amplitudes are reported (the articulation angles of a vehicle). ``started`` is the
+    ``time.perf_counter()`` the wall time counts from (default: now).
+    """
+    start = time.perf_counter() if started is None else started
+    settings = settings or ContinuationSettings()
+    low, high = (float(v) for v in speed_range_mps)
+    if not 0 < low < high:
+        raise ValueError(f"speed_range_mps must satisfy 0 < low < high, got {speed_range_mps!r}")
+    names = tuple(unit_names)
+    if not 1 <= len(names) <= n_states:
+        raise ValueError(f"need 1 to {n_states} unit names, got {names!r}")
+    workspace = AutoWorkspace(
+        rhs_source,
+        n_states,
+        parameters,
+        start_speed=low,
+        jacobian=settings.jacobian,
+        monitored=len(names),
+        auto_dir=auto_dir,
+        keep=keep_directory,
+    )
+    with workspace:
+        runs = [workspace.run("equilibrium", _equilibrium_constants((low, high), settings))]
+        hopf = _hopf_points(runs[0], (low, high))
+        branch, folds, labelled, secondary, unlocated = None, (), (), (), ()
+        if runs[0].exit_status != 0:
+            end = f"the equilibrium run failed (exit status {runs[0].exit_status})"
+        elif not hopf:
+            end = "no Hopf point in the speed range"
+        else:
+            first = hopf[0]
+            constants = _cycle_constants(
+                (low, high), first.speed_mps, first.label, tuple(labelled_speeds_mps), settings
+            )
+            cycles = workspace.run("cycles", constants, restart="equilibrium")
+            runs.append(cycles)
+            orbits = [s for s in cycles.solutions if s.ntst > 0]
+            stable = _floquet_stability(cycles, orbits, first, n_states)
+            points = [_cycle(s, names, flag) for s, flag in zip(orbits, stable, strict=True)]
+            if points:
+                branch = CycleBranch(
+                    speed_mps=np.array([c.speed_mps for c in points]),
+                    period_s=np.array([c.period_s for c in points]),
+                    stable=np.array([c.stable for c in points], dtype=bool),
+                    amplitude_rad={n: np.array([c.amplitude_rad[n] for c in points]) for n in names},
+                    section_state=np.array([c.section_state for c in points]),
+                )
+            folds = tuple(
+                c
+                for c, s in zip(points, orbits, strict=True)
+                if s.type == "LP" and max(c.amplitude_rad.values()) >= MIN_FOLD_AMPLITUDE_RAD
+            )
+            labelled = tuple(
+                c
+                for c, s in zip(points, orbits, strict=True)
+                if s.type == "UZ" and any(abs(c.speed_mps - v) <= 1e-6 * v for v in labelled_speeds_mps)
+            )
+            secondary = tuple((s.type, s.par(1)) for s in orbits if s.type in ("PD", "TR"))
+            unlocated = _unlocated_folds(orbits, points)
+            end = _branch_end(cycles, (low, high), settings)
+        statuses = [r.exit_status for r in runs if r.exit_status != 0]
+        kept = workspace.keep or workspace.failed
+        result = ContinuationResult(
+            vehicle=name,
+            unit_names=names,
+            speed_range_mps=(low, high),
+            hopf_points=hopf,
+            branch=branch,
+            folds=folds,
+            labelled=labelled,
+            secondary=secondary,
+            unlocated_folds=unlocated,
+            branch_end=end,
+            runs=tuple(
+                RunSummary(r.name, r.exit_status, r.seconds, len(r.points), r.constants) for r in runs
+            ),
+            exit_status=statuses[0] if statuses else 0,
+            compile_seconds=workspace.compile_seconds,
+            wall_seconds=time.perf_counter() - start,
+            settings=settings,
+            working_directory=str(workspace.directory) if kept else None,
+            log=tuple(workspace.log),
+        )
+    return result
+
+
+# -- the second truth: shooting ------------------------------------------------------------------
+@dataclass(frozen=True)
+class ShootingComparison:
+    """AUTO's cycle at one speed against the orbit found by shooting on the native equations.
+
+    Relative differences are (AUTO - shooting) / shooting; amplitudes per coupled unit name.
+    """
+
+    speed_mps: float
+    auto: Cycle
+    shooting_period_s: float
+    shooting_amplitude_rad: dict[str, float]
+    newton_iterations: int
+
+    @property
+    def period_relative_difference(self) -> float:
+        return (self.auto.period_s - self.shooting_period_s) / self.shooting_period_s
+
+    @property
+    def amplitude_relative_difference(self) -> dict[str, float]:
+        return {
+            name: (self.auto.amplitude_rad[name] - value) / value
+            for name, value in self.shooting_amplitude_rad.items()
+        }
+
+    def document(self) -> dict[str, Any]:
+        return {
+            "speed_mps": self.speed_mps,
+            "auto": self.auto.summary(),
+            "shooting": {"period_s": self.shooting_period_s, "amplitude_rad": self.shooting_amplitude_rad},
+            "period_relative_difference": self.period_relative_difference,
+            "amplitude_relative_difference": self.amplitude_relative_difference,
+            "newton_iterations": self.newton_iterations,
+        }
+
+
+def refined_amplitudes(rhs, state: np.ndarray, period: float, components) -> list[float]:
+    """max |y_i(t)| over one period from ``state`` for each component i (DOP853 dense output at
+    rtol 1e-12, maxima of 4001 samples refined by bounded scalar minimisation)."""
+    from scipy.integrate import solve_ivp
+    from scipy.optimize import minimize_scalar
+
+    solution = solve_ivp(
+        lambda t, y: rhs(y), (0.0, period), state, method="DOP853", rtol=1e-12, atol=1e-14, dense_output=True
+    )
+    times = np.linspace(0.0, period, 4001)
+    samples = solution.sol(times)
+    spacing = times[1] - times[0]
+    result = []
+    for i in components:
+        k = int(np.argmax(np.abs(samples[i])))
+        t0 = times[k]
+        best = minimize_scalar(
+            lambda t, i=i: -abs(solution.sol(t)[i]),
+            bounds=(max(t0 - spacing, 0.0), min(t0 + spacing, period)),
+            method="bounded",
+            options={"xatol": 1e-10 * period},
+        )
+        result.append(max(float(-best.fun), float(np.abs(samples[i][k]))))
+    return result
+
+
+def branch_samples(result: ContinuationResult, count: int = 3) -> tuple[Cycle, ...]:
+    """``count`` cycles of the branch evenly spread over its points (the Hopf point excluded)."""
+    branch = result.branch
+    if branch is None or len(branch) < 2:
+        return ()
+    picks = np.linspace(0, len(branch) - 1, count + 2)[1:-1].round().astype(int)
+    return tuple(branch.cycle(int(k)) for k in sorted(set(picks.tolist())))
+
+
+def shooting_check(
+    result: ContinuationResult, vehicle, *, cycles=None, derivation=None
+) -> tuple[ShootingComparison, ...]:
+    """Shooting (Poincare map on phi_1 = 0 + Newton) at the speeds of ``cycles``.
+
+    ``cycles`` defaults to ``result.labelled`` if there are any, else three branch points
+    (:func:`branch_samples`). Raises :class:`~._shooting.ShootingError` if Newton fails.
+    """
+    from combistab.derive import CompiledRHS, derive, vehicle_parameter_vector
+
+    from ._shooting import periodic_orbit
+
+    if cycles is None:
+        cycles = result.labelled or branch_samples(result)
+    if derivation is None:
+        derivation = derive(vehicle, order=3)
+    parameters = vehicle_parameter_vector(derivation, vehicle)
+    compiled = CompiledRHS(derivation)
+    comparisons = []
+    for cycle in cycles:
+        rhs = compiled.bound(cycle.speed_mps, parameters)
+        orbit = periodic_orbit(rhs, cycle.section_state, cycle.period_s)
+        amplitudes = refined_amplitudes(rhs, orbit.state, orbit.period, range(len(result.unit_names)))
+        comparisons.append(
+            ShootingComparison(
+                speed_mps=cycle.speed_mps,
+                auto=cycle,
+                shooting_period_s=orbit.period,
+                shooting_amplitude_rad=dict(zip(result.unit_names, amplitudes, strict=True)),
+                newton_iterations=orbit.iterations,
+            )
+        )
+    return tuple(comparisons)
+
+
+# -- text ----------------------------------------------------------------------------------------
+def cycles_lines(result: ContinuationResult, *, max_rows: int = 24) -> list[str]:
+    """The continuation as text: Hopf points, a table of the branch (at most ``max_rows`` rows,
+    evenly picked, always with the first and last point), folds, how the branch ended."""
+    low, high = result.speed_range_mps
+    lines = [
+        f"{result.vehicle}: AUTO-07p continuation over V = {low:g} to {high:g} m/s "
+        f"(AUTO exit status {result.exit_status}; {result.wall_seconds:.2f} s, "
+        f"of which compiling {result.compile_seconds:.2f} s)"
+    ]
+    if not result.hopf_points:
+        lines.append("  no Hopf point on the straight line in the speed range")
+    for h in result.hopf_points:
+        change = {"lost": "loses", "gained": "regains", "unchanged": "keeps"}[h.stability]
+        lines.append(
+            f"  Hopf point at V = {h.speed_mps:.6f} m/s ({h.speed_mps * 3.6:.2f} km/h), "
+            f"omega = {h.frequency_rad_s:.5f} rad/s: the straight line {change} its stability"
+        )
+    branch = result.branch
+    if branch is not None:
+        n = len(branch.speed_mps)
+        lines.append(
+            f"  limit cycles from the Hopf point at {result.hopf_points[0].speed_mps:.6f} m/s: {n} points, "
+            f"V from {branch.speed_mps.min():.6f} to {branch.speed_mps.max():.6f} m/s"
+        )
+        header = f"    {'V m/s':>11} {'period s':>10} {'stable':>7}" + "".join(
+            f" {name + ' rad':>16}" for name in result.unit_names
+        )
+        lines.append(header)
+        rows = sorted(set(np.linspace(0, n - 1, min(n, max_rows)).round().astype(int).tolist()))
+        for k in rows:
+            amplitudes = "".join(f" {branch.amplitude_rad[name][k]:16.6f}" for name in result.unit_names)
+            lines.append(
+                f"    {branch.speed_mps[k]:11.6f} {branch.period_s[k]:10.6f} "
+                f"{'yes' if branch.stable[k] else 'no':>7}{amplitudes}"
+            )
+    if branch is not None and not result.folds:
+        lines.append("  no fold of limit cycles on the branch")
+    for f in result.folds:
+        amplitudes = ", ".join(f"{name} {a:.6f} rad" for name, a in f.amplitude_rad.items())
+        lines.append(
+            f"  fold of limit cycles (LP) at V_n = {f.speed_mps:.6f} m/s, "
+            f"period {f.period_s:.6f} s: {amplitudes}"
+        )
+    for speed in result.unlocated_folds:
+        lines.append(f"  WARNING: the branch turns near V = {speed:.6f} m/s without a fold located by AUTO")
+    for kind, speed in result.secondary:
+        name = {"PD": "period doubling", "TR": "torus (Neimark-Sacker)"}[kind]
+        lines.append(f"  {name} bifurcation ({kind}) on the branch at V = {speed:.6f} m/s")
+    lines.append(f"  branch end: {result.branch_end}")
+    if result.working_directory:
+        lines.append(f"  AUTO's files kept in {result.working_directory}")
+    return lines

@@ -1,0 +1,95 @@
+"""``combistab cycles``: limit cycles of a vehicle by AUTO-07p continuation (Hopf points, the cycle
+branch with period, stability and amplitudes, folds), optionally checked by shooting.
+
+Register with :func:`add_cycles_parser` on the CLI's subparsers. Exit codes are the CLI's: 0 when
+AUTO ran and exited 0 (and, with ``--shooting``, every shooting solve converged), 2 for invalid
+input (a bad vehicle file or ``--speed-range``), 1 when AUTO-07p is missing (the message says how
+to install it), when AUTO itself exited non-zero (the output is still printed) or a shooting solve
+failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from ._vehicle_file import load_vehicle
+
+DEFAULT_AUTO_DIR = "/usr/lib/auto-07p"
+"""AUTO-07p's folder as the Debian package installs it (``--auto-dir``)."""
+
+
+def add_cycles_parser(commands) -> argparse.ArgumentParser:
+    """Add the ``cycles`` subcommand to ``commands`` (an ``add_subparsers()`` object)."""
+    cycles = commands.add_parser(
+        "cycles", help="AUTO-07p continuation: Hopf points, the limit-cycle branch, folds of cycles"
+    )
+    cycles.add_argument("file", metavar="VEHICLE", help="vehicle file (TOML)")
+    cycles.add_argument(
+        "--speed-range", default="1:60", metavar="LOW:HIGH", help="continued speeds, m/s (default 1:60)"
+    )
+    cycles.add_argument(
+        "--shooting",
+        action="store_true",
+        help="also find three cycles of the branch by shooting on the native equations (a second truth)",
+    )
+    cycles.add_argument(
+        "--auto-dir",
+        default=DEFAULT_AUTO_DIR,
+        metavar="DIR",
+        help=f"AUTO-07p's folder (default {DEFAULT_AUTO_DIR})",
+    )
+    cycles.add_argument("--json", action="store_true", help="print the JSON document")
+    cycles.set_defaults(run=run_cycles)
+    return cycles
+
+
+def _shooting_lines(comparisons) -> list[str]:
+    lines = ["  shooting on the native equations (Poincare section phi_1 = 0, Newton), vs AUTO:"]
+    for c in comparisons:
+        amplitudes = ", ".join(f"{name} {d:+.2e}" for name, d in c.amplitude_relative_difference.items())
+        lines.append(
+            f"    V = {c.speed_mps:.6f} m/s: period {c.shooting_period_s:.9f} s "
+            f"({c.period_relative_difference:+.2e}); amplitude {amplitudes} (relative, AUTO - shooting)"
+        )
+    return lines
+
+
+def run_cycles(args: argparse.Namespace) -> int:
+    """The ``cycles`` handler: load the vehicle, continue, print text or JSON; returns the exit code."""
+    from combistab.engines._auto import AutoNotInstalledError, find_auto
+    from combistab.engines._auto_cycles import continuation, cycles_lines, shooting_check
+    from combistab.engines._shooting import ShootingError
+
+    from ._cli import EXIT_INTERNAL_ERROR, EXIT_OK, _speed_range
+
+    speed_range = _speed_range(args.speed_range)
+    vehicle = load_vehicle(args.file)
+    try:
+        find_auto(args.auto_dir)
+    except AutoNotInstalledError as error:
+        print(f"combistab cycles: {error}", file=sys.stderr)
+        return EXIT_INTERNAL_ERROR
+    result = continuation(vehicle, speed_range_mps=speed_range, auto_dir=args.auto_dir)
+    comparisons, shooting_error = (), None
+    if args.shooting and result.branch is not None:
+        try:
+            comparisons = shooting_check(result, vehicle)
+        except ShootingError as error:
+            shooting_error = str(error)
+    if args.json:
+        document = result.document()
+        if args.shooting:
+            document["shooting"] = [c.document() for c in comparisons]
+            document["shooting_error"] = shooting_error
+        print(json.dumps(document, indent=2))
+    else:
+        lines = cycles_lines(result)
+        if comparisons:
+            lines += _shooting_lines(comparisons)
+        if shooting_error:
+            lines.append(f"  shooting failed: {shooting_error}")
+        print("\n".join(lines))
+    # AUTO's failure is recorded in the output; the exit code says that something failed.
+    return EXIT_INTERNAL_ERROR if result.exit_status != 0 or shooting_error else EXIT_OK
