@@ -3,14 +3,16 @@
 Entities:
 
 - ``/inputs/scenario``, ``/inputs/vehicle``: the files as run (text documents);
-- ``/runs/<engine>/<run>/...``: every simulate run's signals (articulation angles, states, tyre
-  forces and slip angles, drive force; see :func:`~._run_recording.log_run`), and its top view
+- ``/runs/<engine>/<run>/...``: every simulate run's signals (states, tyre forces and slip
+  angles, drive force; see :func:`~._run_recording.log_run`), its articulation angles under
+  ``/articulation/<engine>/<run>/phi_i`` (one view per engine gathers them), and its top view
   under ``/vehicle/<engine>/<run>``;
 - ``/fig5/<engine>/<lambda>/case_<a|b|c>/phi_1`` with the bisected threshold (+-) and the
   predicted order-5 unstable-cycle amplitude (+-) beside the signal as constant series;
-- ``/bifurcation``: amplitude of phi_1 over V as a 2D plot: x = V [m/s], y = amplitude [deg]
-  (degrees put both axes on comparable scales; the viewer's y axis points down, so y is drawn
-  negated): the normal form at orders 3 and 5, AUTO-07p's branch, the engines' thresholds;
+- ``/bifurcation``: amplitude of phi_1 over V as a 2D plot: x = V [m/s], y = 10 x amplitude
+  [rad] (a 2D view keeps equal axis scales: this fills it; the viewer's y axis points down, so
+  y is drawn negated), with labelled ticks: the normal form at orders 3 and 5, AUTO-07p's
+  branch, the engines' thresholds;
 - ``/eigenvalues``: the loci of the eigenvalues of A(V) as a 2D plot, x = Re [1/s],
   y = Im [rad/s] (negated likewise).
 
@@ -25,6 +27,9 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
+
+AMPLITUDE_SCALE = 10.0
+"""Drawn units per radian of amplitude in the bifurcation diagram (x: 1 per m/s)."""
 
 ENGINE_COLOURS = {
     "native": (31, 119, 180),
@@ -96,7 +101,7 @@ def _log_fig5(rec, run) -> list[str]:
 def _log_bifurcation(rec, results) -> None:
     import rerun as rr
 
-    degrees = 180.0 / np.pi
+    scale = AMPLITUDE_SCALE
     for run in [r for r in results.of("predict") if r.status == "completed"][:1]:
         arrays = run.arrays()
         for order, colour in ((3, (150, 150, 150)), (5, (230, 230, 230))):
@@ -108,7 +113,7 @@ def _log_bifurcation(rec, results) -> None:
             for b in range(branch.shape[1]):
                 ok = np.isfinite(branch[:, b])
                 if ok.any():
-                    strips.append(np.column_stack([speeds[ok], -degrees * branch[ok, b]]))
+                    strips.append(np.column_stack([speeds[ok], -scale * branch[ok, b]]))
             if strips:
                 rec.log(
                     f"/bifurcation/normal_form_order{order}",
@@ -120,7 +125,7 @@ def _log_bifurcation(rec, results) -> None:
         if branch.get("speed_mps"):
             first = next(iter(branch["amplitude_rad"]))
             points = np.column_stack(
-                [branch["speed_mps"], -degrees * np.asarray(branch["amplitude_rad"][first], dtype=float)]
+                [branch["speed_mps"], -scale * np.asarray(branch["amplitude_rad"][first], dtype=float)]
             )
             colours = [(214, 39, 40) if s else (255, 152, 150) for s in branch["stable"]]
             rec.log("/bifurcation/auto", rr.Points2D(points, colors=colours, radii=0.08), static=True)
@@ -131,19 +136,40 @@ def _log_bifurcation(rec, results) -> None:
                 rec.log(
                     f"/bifurcation/threshold/{name}/{_label(run)}",
                     rr.Points2D(
-                        [[run.document["speed_mps"], -degrees * engine["threshold_rad"]]],
+                        [[run.document["speed_mps"], -scale * engine["threshold_rad"]]],
                         colors=[ENGINE_COLOURS.get(name, (200, 200, 200))],
                         radii=0.25,
-                        labels=[f"{name} threshold"],
                     ),
                     static=True,
                 )
+    low, high = _bifurcation_speeds(results)
+    top = 1.0  # rad
     rec.log(
         "/bifurcation/axes",
         rr.LineStrips2D(
-            [[[10.0, 0.0], [40.0, 0.0]], [[10.0, 0.0], [10.0, -30.0]]],
-            colors=[(90, 90, 90)],
-            labels=["V [m/s]", "amplitude of phi_1 [deg]"],
+            [[[low, 0.0], [high, 0.0]], [[low, 0.0], [low, -AMPLITUDE_SCALE * top]]], colors=[(90, 90, 90)]
+        ),
+        static=True,
+    )
+    speed_ticks = np.arange(np.ceil(low / 2) * 2, high + 1e-9, 2.0)
+    rec.log(
+        "/bifurcation/ticks/speed",
+        rr.Points2D(
+            np.column_stack([speed_ticks, np.full_like(speed_ticks, 0.35)]),
+            radii=0.04,
+            labels=[f"{v:g} m/s" for v in speed_ticks],
+            colors=[(120, 120, 120)],
+        ),
+        static=True,
+    )
+    amplitude_ticks = np.arange(0.1, top + 1e-9, 0.1)
+    rec.log(
+        "/bifurcation/ticks/amplitude",
+        rr.Points2D(
+            np.column_stack([np.full_like(amplitude_ticks, low), -AMPLITUDE_SCALE * amplitude_ticks]),
+            radii=0.04,
+            labels=[f"{a:.1f} rad" for a in amplitude_ticks],
+            colors=[(120, 120, 120)],
         ),
         static=True,
     )
@@ -171,6 +197,24 @@ def _log_eigenvalues(rec, results) -> None:
             )
 
 
+def _bifurcation_speeds(results) -> tuple[float, float]:
+    """The bifurcation diagram's speed span [m/s]: V_c - 10 to V_c + 8 (10 to 40 without V_c)."""
+    for run in results.of("predict"):
+        if run.status == "completed":
+            critical = next(iter(run.document["predictions"].values()))["critical_speed_mps"]
+            if critical is not None:
+                return critical - 10.0, critical + 8.0
+    return 10.0, 40.0
+
+
+def _bifurcation_bounds(results):
+    """The bifurcation view's initial bounds: the speed span, amplitudes 0 to 1 rad."""
+    import rerun.blueprint as rrb
+
+    low, high = _bifurcation_speeds(results)
+    return rrb.VisualBounds2D(x_range=[low - 1.5, high], y_range=[-AMPLITUDE_SCALE * 1.05, 1.0])
+
+
 def write_batch_recording(results, path: str | Path) -> Path:
     """Write the batch's .rrd (see the module docstring) and return its path."""
     import rerun as rr
@@ -191,10 +235,7 @@ def write_batch_recording(results, path: str | Path) -> Path:
         else rrb.TextDocumentView(origin="/inputs/scenario", name="scenario")
     )
     articulation = [
-        rrb.TimeSeriesView(
-            origin=f"/runs/{e}", contents=f"/runs/{e}/**/articulation/**", name=f"articulation, {e} [rad]"
-        )
-        for e in engines
+        rrb.TimeSeriesView(origin=f"/articulation/{e}", name=f"articulation, {e} [rad]") for e in engines
     ] or [rrb.TextDocumentView(origin="/inputs/vehicle", name="vehicle")]
     fig5_views = [
         rrb.TimeSeriesView(origin=f"/fig5/{e}", name=f"Fig. 5 cases, {e} [rad]")
@@ -203,7 +244,11 @@ def write_batch_recording(results, path: str | Path) -> Path:
     main = rrb.Horizontal(
         rrb.Vertical(
             vehicle_view,
-            rrb.Spatial2DView(origin="/bifurcation", name="bifurcation: V [m/s] vs amplitude [deg]"),
+            rrb.Spatial2DView(
+                origin="/bifurcation",
+                name="bifurcation: phi_1 amplitude over V (normal form grey/white, AUTO red, thresholds)",
+                visual_bounds=_bifurcation_bounds(results),
+            ),
         ),
         rrb.Vertical(*articulation),
         name="overview",
@@ -245,6 +290,7 @@ def write_batch_recording(results, path: str | Path) -> Path:
             run.document["tyres"],
             signals=f"/runs/{engine}/{label}",
             top_view=f"/vehicle/{engine}/{label}",
+            articulation=f"/articulation/{engine}/{label}",
         )
     for run in results.of("fig5"):
         if run.status == "completed":

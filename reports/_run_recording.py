@@ -99,18 +99,31 @@ FORCE_ARROW_M_PER_N = 1.0 / 20000.0
 """Drawn length of a tyre-force arrow per newton of lateral force [m/N] (20 kN -> 1 m)."""
 
 
-def log_run(rec, vehicle, result, tyre_names: list[str], *, signals: str, top_view: str) -> None:
+def log_run(
+    rec,
+    vehicle,
+    result,
+    tyre_names: list[str],
+    *,
+    signals: str,
+    top_view: str,
+    articulation: str | None = None,
+) -> None:
     """Log one run's signals under ``signals`` and its moving top view under ``top_view``.
+
+    The articulation angles go under ``articulation`` (default ``signals + "/articulation"``),
+    so that a batch can gather them per engine in one view.
 
     ``result`` is a :class:`~combistab.engines.RunResult` (or anything with its fields).
     """
     import rerun as rr
 
     times = [rr.TimeColumn("sim_time", duration=result.t)]
+    articulation = articulation or f"{signals}/articulation"
     for name in result.states:
-        group = "articulation" if name.startswith("phi_") else "states"
+        group = articulation if name.startswith("phi_") else f"{signals}/states"
         rec.send_columns(
-            f"{signals}/{group}/{name}", indexes=times, columns=rr.Scalars.columns(scalars=result.state(name))
+            f"{group}/{name}", indexes=times, columns=rr.Scalars.columns(scalars=result.state(name))
         )
     has_outputs = len(result.drive_force) == len(result.t) and len(result.t) > 0
     if has_outputs:

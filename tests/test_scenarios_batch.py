@@ -212,14 +212,14 @@ def test_report_and_recording_from_stored_runs(serial_batch):
     phi = {}
     for chunk in rr.chunk.RrdReader(str(out / "small.rrd")).stream():
         batch = chunk.to_record_batch()
-        if chunk.entity_path.endswith("/articulation/phi_1") and "Scalars:scalars" in batch.schema.names:
+        if chunk.entity_path.startswith("/articulation/") and chunk.entity_path.endswith("/phi_1"):
             phi.setdefault(chunk.entity_path, []).extend(
                 v[0] for v in batch.column("Scalars:scalars").to_pylist()
             )
     # One series per simulate run (2 loadings x 2 engines x 2 speeds x 2 disturbances).
     assert len(phi) == 16
     stored = np.load(out / "runs" / "simulate__units[1].cm_x_m=-6.2__truncated__V=26__d0.npz")
-    entity = "/runs/truncated/units_1_pcm_x_mm6p2_V26_d0/articulation/phi_1"
+    entity = "/articulation/truncated/units_1_pcm_x_mm6p2_V26_d0/phi_1"
     assert entity in phi, sorted(phi)
     np.testing.assert_array_equal(phi[entity], stored["x"][:, 0])
 
