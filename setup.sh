@@ -106,7 +106,7 @@ case "$job" in
     status=0
     "$VENV/bin/python" -m pytest -m slow "$@" || status=$?
     # pytest exits 5 when no test is selected: not a failure while no test is marked slow.
-    [ "$status" -eq 5 ] && { say "no tests are marked slow yet"; status=0; }
+    [ "$status" -eq 5 ] && { say "no test is marked slow"; status=0; }
     exit "$status"
     ;;
   install) say "ready: $VENV/bin/combistab" ;;
