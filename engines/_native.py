@@ -205,3 +205,12 @@ class TruncatedEngine(NativeEngine):
             return out + c @ module.monomial_vector(y, 5) if c.shape[1] else out
 
         return field
+
+
+class Truncated5Engine(TruncatedEngine):
+    """The order-5 truncated equations (``truncated`` with ``order=5``), by its own name."""
+
+    name = "truncated5"
+
+    def __init__(self, vehicle, *, method: str = "DOP853", rtol: float = 1e-10, atol: float = 1e-12):
+        super().__init__(vehicle, order=5, method=method, rtol=rtol, atol=atol)

@@ -13,6 +13,7 @@ from ._engine import Engine
 ENGINES: dict[str, str] = {
     "native": "combistab.engines._native:NativeEngine",
     "truncated": "combistab.engines._native:TruncatedEngine",
+    "truncated5": "combistab.engines._native:Truncated5Engine",
     "exudyn": "combistab.engines._exudyn:ExudynEngine",
     "mujoco": "combistab.engines._mujoco:MujocoEngine",
 }

@@ -74,12 +74,12 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _scenario_vehicle(text: str) -> Path:
-    """``check`` takes a vehicle file, or a scenario file (its vehicle is checked)."""
+    """``check`` takes a vehicle file, a scenario file or a bundled scenario's name (its vehicle)."""
     from ._scenario import load_scenario
     from ._table_reader import read_toml_file
 
-    path = Path(text)
-    if path.suffix == ".toml" and path.exists() and "vehicle" in read_toml_file(path):
+    path = _scenario_path(text)
+    if path.is_file() and "vehicle" in read_toml_file(path):
         return load_scenario(path).vehicle_path
     return path
 

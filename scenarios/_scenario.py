@@ -32,7 +32,7 @@ from ._table_reader import TableReader, read_toml_file
 STUDIES = ("predict", "simulate", "onset", "fig5", "cycles")
 """The study tables a scenario may have, in the order their runs are listed."""
 
-ENGINE_NAMES = ("native", "truncated", "exudyn", "mujoco")
+ENGINE_NAMES = ("native", "truncated", "truncated5", "exudyn", "mujoco")
 """Engine names valid in a scenario (the registry's; see combistab.engines.ENGINES)."""
 
 STATE_PREFIXES = ("phi_", "dphi_")
@@ -54,11 +54,28 @@ class RunSpec:
     parameters: dict[str, Any]
     vehicle_path: str
     vehicle_digest: str
+    code_digest: str = ""
 
     @property
     def digest(self) -> str:
-        text = json.dumps([self.study, self.parameters, self.vehicle_digest], sort_keys=True)
+        text = json.dumps(
+            [self.study, self.parameters, self.vehicle_digest, self.code_digest], sort_keys=True
+        )
         return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def code_digest() -> str:
+    """sha256 of the code a run's result depends on (derive/, engines/, scenarios/ sources).
+
+    Part of every run's digest: after a code change a resumed batch reruns everything rather
+    than mixing results of two versions.
+    """
+    package = Path(__file__).resolve().parent.parent
+    digest = hashlib.sha256()
+    for folder in ("derive", "engines", "scenarios"):
+        for path in sorted((package / folder).glob("*.py")):
+            digest.update(f"{folder}/{path.name}".encode() + path.read_bytes())
+    return digest.hexdigest()[:16]
 
 
 @dataclass(frozen=True)
@@ -77,6 +94,7 @@ class Scenario:
     def runs(self) -> list[RunSpec]:
         """Every run of the batch, in a fixed order (study, loading, engine, speed, disturbance)."""
         digest = hashlib.sha256(self.vehicle_path.read_bytes()).hexdigest()[:16]
+        code = code_digest()
         loadings: list[dict[str, float]] = (
             [{self.vary_key: v} for v in self.vary_values] if self.vary_key else [{}]
         )
@@ -84,10 +102,10 @@ class Scenario:
 
         def add(study: str, parameters: dict[str, Any], label: list[str]) -> None:
             run_id = "__".join([study, *label]).replace("/", "_").replace(" ", "")
-            specs.append(RunSpec(study, run_id, parameters, str(self.vehicle_path), digest))
+            specs.append(RunSpec(study, run_id, parameters, str(self.vehicle_path), digest, code))
 
         for loading in loadings:
-            load_label = [f"{k}={v:g}" for k, v in loading.items()]
+            load_label = [f"{k}={_label_number(v)}" for k, v in loading.items()]
             study = self.studies.get("predict")
             if study is not None:
                 add("predict", {"loading": loading, **study}, load_label)
@@ -104,7 +122,11 @@ class Scenario:
                                 "duration_s": study["duration_s"],
                                 "budget_s": study["budget_s"],
                             }
-                            add("simulate", parameters, [*load_label, engine, f"V={speed:g}", f"d{k}"])
+                            add(
+                                "simulate",
+                                parameters,
+                                [*load_label, engine, f"V={_label_number(speed)}", f"d{k}"],
+                            )
             study = self.studies.get("onset")
             if study is not None:
                 for engine in study["engines"]:
@@ -119,11 +141,16 @@ class Scenario:
                             "lambda_mps": lam,
                             "duration_s": study["duration_s"],
                         }
-                        add("fig5", parameters, [*load_label, engine, f"lambda={lam:g}"])
+                        add("fig5", parameters, [*load_label, engine, f"lambda={_label_number(lam)}"])
             study = self.studies.get("cycles")
             if study is not None:
                 add("cycles", {"loading": loading, **study}, load_label)
         return specs
+
+
+def _label_number(value: float) -> str:
+    """A number in a run identifier: short, and distinct for values that differ (10 digits)."""
+    return format(value, ".10g")
 
 
 def _number_list(reader: TableReader, name: str, *, above: float | None = None) -> list[float] | None:
@@ -140,6 +167,11 @@ def _number_list(reader: TableReader, name: str, *, above: float | None = None) 
             return None
         if above is not None and not value > above:
             reader.report(f"{name}[{k}]", value, f"must be > {above:g}")
+            return None
+        if float(value) in out:
+            reader.report(
+                f"{name}[{k}]", value, f"repeats {name}[{out.index(float(value))}]; each value once"
+            )
             return None
         out.append(float(value))
     return out
@@ -232,7 +264,8 @@ def _disturbances(reader: TableReader) -> list[dict[str, float]] | None:
     return out
 
 
-def _read_study(name: str, reader: TableReader) -> dict[str, Any] | None:
+def _read_study(name: str, reader: TableReader) -> tuple[dict[str, Any], bool]:
+    """The study's settings (None where a key was invalid) and whether all of them were valid."""
     problems_before = reader.problem_count
     study: dict[str, Any] = {}
     if name == "predict":
@@ -243,7 +276,10 @@ def _read_study(name: str, reader: TableReader) -> dict[str, Any] | None:
                 "orders", reader.raw("orders"), "must be a non-empty array of truncation orders 3 and/or 5"
             )
         study["orders"] = sorted(set(orders))
-        study["speed_range_mps"] = _number_list(reader, "speed_range_mps", above=0.0) or [1.0, 60.0]
+        speed_range = _number_list(reader, "speed_range_mps", above=0.0)
+        if speed_range is not None and (len(speed_range) != 2 or not speed_range[0] < speed_range[1]):
+            reader.report("speed_range_mps", speed_range, "must be [low, high] with low < high")
+        study["speed_range_mps"] = speed_range or [1.0, 60.0]
     elif name == "simulate":
         study["engines"] = _engines(reader)
         study["speeds_mps"] = _list_or_range(reader, "speeds_mps", "speed_range", above=0.0)
@@ -268,7 +304,7 @@ def _read_study(name: str, reader: TableReader) -> dict[str, Any] | None:
             reader.report("speed_range_mps", speed_range, "must be [low, high] with low < high")
         study["speed_range_mps"] = speed_range
     reader.finish()
-    return study if reader.problem_count == problems_before else None
+    return study, reader.problem_count == problems_before
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -293,12 +329,13 @@ def load_scenario(path: str | Path) -> Scenario:
         values = _list_or_range(vary, "values", "range")
         vary.finish()
         vary_values = tuple(values or ())
-    studies = {}
+    studies, partial = {}, {}
     for study in STUDIES:
         reader = top.table(study, optional=True)
         if reader is not None:
-            parsed = _read_study(study, reader)
-            if parsed is not None:
+            parsed, valid = _read_study(study, reader)
+            partial[study] = parsed
+            if valid:
                 studies[study] = parsed
     outputs_reader = top.table("outputs", optional=True)
     outputs = {"recording": True, "report": True}
@@ -313,11 +350,37 @@ def load_scenario(path: str | Path) -> Scenario:
         problems.append(
             Problem("(document)", "(no study)", f"name at least one study table: {', '.join(STUDIES)}")
         )
+    if vehicle_path is not None:
+        _check_vehicle(vehicle_path, partial, problems)
     if vehicle_path is not None and vary_key is not None and not problems:
         _check_vary(path, vehicle_path, vary_key, vary_values, problems)
     if problems:
         raise InputFileError(str(path), problems)
     return Scenario(name, description, path.resolve(), vehicle_path, vary_key, vary_values, studies, outputs)
+
+
+def _check_vehicle(vehicle_path: Path, studies: dict, problems: list[Problem]) -> None:
+    """The vehicle file must be valid, and the disturbances must name states it has."""
+    from ._vehicle_file import load_vehicle
+
+    try:
+        vehicle = load_vehicle(vehicle_path)
+    except InputFileError as error:
+        for p in error.problems:
+            problems.append(Problem("vehicle", f"{error.source}: {p.key}: {p.value}", p.rule))
+        return
+    n_articulations = len(vehicle.units) - 1
+    for k, disturbance in enumerate(studies.get("simulate", {}).get("disturbances") or []):
+        for state in disturbance:
+            index = state.removeprefix("d").removeprefix("phi_")
+            if state.startswith(STATE_PREFIXES) and not 1 <= int(index) <= n_articulations:
+                problems.append(
+                    Problem(
+                        f"simulate.disturbances[{k}].{state}",
+                        format(disturbance[state], "g"),
+                        f"{vehicle.name} has articulation angles phi_1..phi_{n_articulations} only",
+                    )
+                )
 
 
 def _check_vary(path: Path, vehicle_path: Path, key: str, values, problems: list[Problem]) -> None:
@@ -332,7 +395,6 @@ def _check_vary(path: Path, vehicle_path: Path, key: str, values, problems: list
                 problems.append(
                     Problem(f"vary ({key} = {value:g})", f"{error.source}: {p.key}: {p.value}", p.rule)
                 )
-            return
         except InvalidInputError as error:
             problems.append(Problem("vary.key", f'"{key}"', str(error)))
             return

@@ -21,10 +21,10 @@ def native(vehicle):
 
 
 def test_registry_lists_valid_names(vehicle):
-    assert sorted(ENGINES) == ["exudyn", "mujoco", "native", "truncated"]
+    assert sorted(ENGINES) == ["exudyn", "mujoco", "native", "truncated", "truncated5"]
     with pytest.raises(
         ValueError,
-        match=r"Invalid engine 'bullet'\. Valid names: \['exudyn', 'mujoco', 'native', 'truncated'\]",
+        match=r"Invalid engine 'bullet'\. Valid names: \['exudyn', 'mujoco', 'native', 'truncated', 'truncated5'\]",
     ):
         make_engine("bullet", vehicle)
 
@@ -182,3 +182,21 @@ def test_cli_simulate_and_onset(tmp_path):
     assert onset.returncode == 0, onset.stderr
     result = json.loads(onset.stdout)
     assert abs(result["relative_difference"]) < 1e-3 and result["engine"] == "native"
+
+
+def test_truncation_error_scales_with_the_first_dropped_order(native, vehicle):
+    # Truth: dropping the terms of degree > n changes the solution by O(a^(n+2)) for a start of
+    # amplitude a (the first dropped odd degree is n + 2). Over 20 s at 22 m/s (stable, decaying),
+    # doubling a from 0.05 to 0.1 rad must multiply the error by about 2^5 at order 3 and 2^7 at
+    # order 5; +-0.7 in the exponent allows for the next dropped degree (measured 5.26 and 7.06).
+    engines = {3: make_engine("truncated", vehicle), 5: make_engine("truncated5", vehicle)}
+    for order, engine in engines.items():
+        errors = []
+        for amplitude in (0.05, 0.1):
+            start = [amplitude, 0.0, 0.0, 0.0]
+            reference = native.run(22.0, start, 20.0, outputs=False).state("phi_1")
+            errors.append(
+                np.max(np.abs(engine.run(22.0, start, 20.0, outputs=False).state("phi_1") - reference))
+            )
+        assert np.log2(errors[1] / errors[0]) == pytest.approx(order + 2, abs=0.7)
+    assert engines[5].name == "truncated5" and engines[5].order == 5

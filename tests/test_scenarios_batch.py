@@ -154,27 +154,57 @@ def test_results_do_not_depend_on_the_parallelism(serial_batch, tmp_path):
             np.testing.assert_array_equal(array, parallel[run_id][2][name], err_msg=f"{run_id}: {name}")
 
 
-def test_rerun_skips_what_is_done_and_retries_what_failed(write_toml, tmp_path):
-    # phi_2 is not a state of a two-unit vehicle: those runs fail; the others must finish.
-    text = scenario_text().replace("{ phi_1 = 0.4 }", "{ phi_2 = 0.4 }")
-    path = write_toml(text.replace("values = [-6.596, -6.2]", "values = [-6.596]"))
+def test_rerun_skips_what_is_done_and_retries_what_failed(write_toml, tmp_path, monkeypatch):
+    from combistab.scenarios import _run_execution
+
+    path = write_toml(scenario_text().replace("values = [-6.596, -6.2]", "values = [-6.596]"))
     scenario = load_scenario(path)
     out = tmp_path / "out"
+    simulate = _run_execution.EXECUTORS["simulate"]
+
+    def flaky(spec, vehicle):  # the 0.4 rad runs fail, as a crashing engine would
+        if spec["parameters"]["disturbance"] == {"phi_1": 0.4}:
+            raise RuntimeError("engine crashed")
+        return simulate(spec, vehicle)
+
+    monkeypatch.setitem(_run_execution.EXECUTORS, "simulate", flaky)
     first = run_batch(scenario, out, jobs=1, progress=None)
-    # 1 predict + 2 engines x 2 speeds x 2 disturbances, of which the phi_2 half fails.
+    # 1 predict + 2 engines x 2 speeds x 2 disturbances, of which the 0.4 rad half fails; the
+    # others finish.
     assert first.statuses == {"completed": 5, "failed": 4}
     failed = json.loads(
         (out / "runs" / "simulate__units[1].cm_x_m=-6.596__native__V=22__d1.json").read_text()
     )
-    assert "disturbance state 'phi_2' is not a state" in failed["document"]["error"]
+    assert failed["status"] == "failed" and failed["document"]["error"] == "RuntimeError: engine crashed"
     done = out / "runs" / "simulate__units[1].cm_x_m=-6.596__native__V=22__d0.json"
     stamp = done.stat().st_mtime_ns
+    monkeypatch.setitem(_run_execution.EXECUTORS, "simulate", simulate)
     second = run_batch(scenario, out, jobs=1, progress=None)
-    assert second.skipped == 5 and second.statuses == first.statuses
-    assert done.stat().st_mtime_ns == stamp  # not rewritten
+    # Done runs are skipped (not rewritten); the failed ones are retried, and now run.
+    assert second.skipped == 5 and done.stat().st_mtime_ns == stamp
+    assert second.statuses == {"completed": 7, "diverged": 2}
     done.unlink()
     third = run_batch(scenario, out, jobs=1, progress=None)
-    assert third.skipped == 4 and done.exists()
+    assert third.skipped == 8 and done.exists()
+
+
+def test_disturbances_must_name_states_of_the_vehicle_and_values_are_unique(write_toml):
+    text = (
+        scenario_text().replace("{ phi_1 = 0.4 }", "{ phi_2 = 0.4 }").replace("[22.0, 26.0]", "[22.0, 22.0]")
+    )
+    with pytest.raises(InputFileError) as caught:
+        load_scenario(write_toml(text))
+    lines = caught.value.lines()
+    assert any(
+        line.endswith(
+            "simulate.disturbances[1].phi_2: 0.4: tractor-semitrailer has articulation angles phi_1..phi_1 only"
+        )
+        for line in lines
+    ), lines
+    assert any(
+        line.endswith("simulate.speeds_mps[1]: 22.0: repeats speeds_mps[0]; each value once")
+        for line in lines
+    )
 
 
 def test_dask_cluster_gives_the_same_results(serial_batch, tmp_path):
