@@ -9,7 +9,7 @@ Entities:
   under ``/vehicle/<engine>/<run>``;
 - ``/fig5/<engine>/<lambda>/case_<a|b|c>/phi_1`` with the bisected threshold (+-) and the
   predicted order-5 unstable-cycle amplitude (+-) beside the signal as constant series;
-- ``/bifurcation``: amplitude of phi_1 over V as a 2D plot: x = V [m/s], y = 10 x amplitude
+- ``/bifurcation/<loading>``: amplitude of phi_1 over V as a 2D plot: x = V [m/s], y = 10 x amplitude
   [rad] (a 2D view keeps equal axis scales: this fills it; the viewer's y axis points down, so
   y is drawn negated), with labelled ticks: the normal form at orders 3 and 5, AUTO-07p's
   branch, the engines' thresholds;
@@ -66,6 +66,18 @@ def _label(run) -> str:
     return re.sub(r"[^A-Za-z0-9_]", "_", text) or "run"
 
 
+MAX_DIAGRAM_LOADINGS = 5
+"""Above this many loadings (a sweep) the bifurcation diagram shows no normal-form branches."""
+
+
+def _loading_segment(run) -> str:
+    """An entity-path segment naming the run's loading ("bundled" without one)."""
+    if run.loading is None:
+        return "bundled"
+    key, value = run.loading
+    return re.sub(r"[^A-Za-z0-9_]", "_", f"{key}={value:.6g}".replace("-", "m").replace(".", "p"))
+
+
 def _log_fig5(rec, run) -> list[str]:
     import rerun as rr
 
@@ -102,7 +114,10 @@ def _log_bifurcation(rec, results) -> None:
     import rerun as rr
 
     scale = AMPLITUDE_SCALE
-    for run in [r for r in results.of("predict") if r.status == "completed"][:1]:
+    predictions = [r for r in results.of("predict") if r.status == "completed"]
+    if len(predictions) > MAX_DIAGRAM_LOADINGS:  # a sweep: its stability boundary is the figure
+        predictions = []
+    for run in predictions:
         arrays = run.arrays()
         for order, colour in ((3, (150, 150, 150)), (5, (230, 230, 230))):
             if f"order{order}_branch_speed_mps" not in arrays:
@@ -116,7 +131,7 @@ def _log_bifurcation(rec, results) -> None:
                     strips.append(np.column_stack([speeds[ok], -scale * branch[ok, b]]))
             if strips:
                 rec.log(
-                    f"/bifurcation/normal_form_order{order}",
+                    f"/bifurcation/{_loading_segment(run)}/normal_form_order{order}",
                     rr.LineStrips2D(strips, colors=[colour], labels=[f"normal form, order {order}"]),
                     static=True,
                 )
@@ -128,13 +143,17 @@ def _log_bifurcation(rec, results) -> None:
                 [branch["speed_mps"], -scale * np.asarray(branch["amplitude_rad"][first], dtype=float)]
             )
             colours = [(214, 39, 40) if s else (255, 152, 150) for s in branch["stable"]]
-            rec.log("/bifurcation/auto", rr.Points2D(points, colors=colours, radii=0.08), static=True)
+            rec.log(
+                f"/bifurcation/{_loading_segment(run)}/auto",
+                rr.Points2D(points, colors=colours, radii=0.08),
+                static=True,
+            )
     for run in [r for r in results.of("fig5") if r.status == "completed"]:
         for engine in run.document["engines"]:
             if engine.get("threshold_rad") is not None:
                 name = engine["engine"]
                 rec.log(
-                    f"/bifurcation/threshold/{name}/{_label(run)}",
+                    f"/bifurcation/{_loading_segment(run)}/threshold/{name}/{_label(run)}",
                     rr.Points2D(
                         [[run.document["speed_mps"], -scale * engine["threshold_rad"]]],
                         colors=[ENGINE_COLOURS.get(name, (200, 200, 200))],

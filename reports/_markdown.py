@@ -80,38 +80,48 @@ def report_markdown(results, plots: list[str]) -> str:
                 rows.append(
                     [_loading(run), "Hopf", _number(speed), _number(predicted), _relative(speed, predicted)]
                 )
-            if not d.get("folds") and _predicted_fold(results, run) is not None:
+            predicted_fold = _predicted_fold(results, run)
+            folds = d.get("folds", [])
+            if not folds and predicted_fold is not None:
                 rows.append(
-                    [
-                        _loading(run),
-                        "fold of cycles",
-                        "none on the branch",
-                        _number(_predicted_fold(results, run)),
-                        "-",
-                    ]
+                    [_loading(run), "fold of cycles", "none on the branch", _number(predicted_fold), "-"]
                 )
-            for fold in d.get("folds", []):
-                predicted_fold = _predicted_fold(results, run)
+            # A predicted V_n is compared with the nearest fold only; AUTO's other folds stand alone.
+            nearest = (
+                min(range(len(folds)), key=lambda k: abs(folds[k]["speed_mps"] - predicted_fold))
+                if folds and predicted_fold is not None
+                else None
+            )
+            for k, fold in enumerate(folds):
+                reference = predicted_fold if k == nearest else None
                 rows.append(
                     [
                         _loading(run),
                         "fold of cycles",
                         _number(fold["speed_mps"]),
-                        _number(predicted_fold),
-                        _relative(fold["speed_mps"], predicted_fold),
+                        _number(reference),
+                        _relative(fold["speed_mps"], reference),
                     ]
                 )
-        lines += _table(["loading", "point", "AUTO [m/s]", "predicted [m/s]", "rel. diff"], rows)
+        lines += _table(["loading", "point", "AUTO [m/s]", "predicted [m/s]", "AUTO / predicted - 1"], rows)
         amplitude_rows = []
         for run in cycles:
             amplitude_rows += _amplitude_rows(results, run)
         if amplitude_rows:
             lines += [
-                "Limit-cycle amplitude of phi_1 [rad] on AUTO-07p's branch vs the normal form, below V_c:",
+                "Amplitude of phi_1 [rad] of the cycle born at the Hopf point, AUTO-07p vs the normal form:",
                 "",
             ]
             lines += _table(
-                ["loading", "V - V_c [m/s]", "AUTO", "order 3", "rel. diff", "order 5", "rel. diff"],
+                [
+                    "loading",
+                    "V - V_c [m/s]",
+                    "AUTO",
+                    "order 3",
+                    "order 3 / AUTO - 1",
+                    "order 5",
+                    "order 5 / AUTO - 1",
+                ],
                 amplitude_rows,
             )
     onsets = [r for r in results.of("onset")]
@@ -136,7 +146,9 @@ def report_markdown(results, plots: list[str]) -> str:
                     f"{len(d['sigma_samples'])} runs, {run.wall_seconds:.1f} s",
                 ]
             )
-        lines += _table(["loading", "engine", "onset [m/s]", "+-", "V_c [m/s]", "rel. diff", "cost"], rows)
+        lines += _table(
+            ["loading", "engine", "onset [m/s]", "+-", "V_c [m/s]", "onset / V_c - 1", "cost"], rows
+        )
     fig5 = results.of("fig5")
     if fig5:
         lines += ["## Fig. 5: disturbance threshold vs the unstable limit cycle (amplitude of phi_1)", ""]
@@ -171,7 +183,7 @@ def report_markdown(results, plots: list[str]) -> str:
                 "threshold [rad] (bracket)",
                 "predicted o3 / o5 [rad]",
                 "shooting [rad]",
-                "vs o3 / o5 / shooting",
+                "threshold / (o3, o5, shooting) - 1",
                 "cases",
             ],
             rows,
@@ -250,15 +262,17 @@ def _amplitude_rows(results, run) -> list[list[str]]:
         return []
     arrays = predict.arrays()
     rows = []
-    for k, offset in enumerate(COMPARISON_OFFSETS_MPS):
+    offsets = arrays.get("comparison_offsets_mps", np.array(COMPARISON_OFFSETS_MPS))
+    for k, offset in enumerate(offsets):
+        # The first labelled cycle at that speed along the branch: the one nearest the Hopf point.
         matches = [c for c in labelled if abs(c["speed_mps"] - (critical + offset)) <= 1e-6 * critical]
-        if not matches:
-            continue
-        auto = next(iter(matches[0]["amplitude_rad"].values()))
         predicted = []
         for o in (3, 5):
-            values = arrays.get(f"order{o}_unstable_at_offsets_rad")
+            values = arrays.get(f"order{o}_hopf_cycle_at_offsets_rad")
             predicted.append(None if values is None or not np.isfinite(values[k, 0]) else float(values[k, 0]))
+        if not matches or predicted == [None, None]:
+            continue
+        auto = next(iter(matches[0]["amplitude_rad"].values()))
         rows.append(
             [_loading(run), f"{offset:+g}", f"{auto:.6f}"]
             + [x for p in predicted for x in (_number(p), _relative(p, auto))]

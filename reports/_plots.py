@@ -77,72 +77,85 @@ def stability_boundary(results, path: Path) -> Path | None:
     return _save(plt, figure, path)
 
 
+MAX_BRANCH_LOADINGS = 5
+"""Above this many loadings (a sweep) the amplitude-branch plot is not drawn."""
+
+
+def _loading_key(run):
+    return tuple(run.parameters.get("loading", {}).items())
+
+
 def amplitude_branches(results, path: Path) -> Path | None:
     predictions = [r for r in results.of("predict") if r.status == "completed"]
     cycles = [r for r in results.of("cycles") if r.status == "completed"]
     thresholds = [r for r in results.of("fig5") if r.status == "completed"]
     if not predictions and not cycles:
         return None
-    if len(predictions) > 1:  # a loading sweep: the branches of the first loading only
-        predictions = predictions[:1]
+    loadings = list(dict.fromkeys(_loading_key(r) for r in [*predictions, *cycles, *thresholds]))
+    if len(loadings) > MAX_BRANCH_LOADINGS:
+        return None
+    single = len(loadings) == 1
     plt, figure, axes = _figure()
     ax = axes[0, 0]
-    for run in predictions:
-        arrays = run.arrays()
-        for order, colour in ((3, "0.55"), (5, "k")):
-            if f"order{order}_branch_speed_mps" not in arrays:
+    palette = ["tab:red", "tab:blue", "tab:green", "tab:purple", "tab:brown"]
+    for index, loading in enumerate(loadings):
+        tag = "" if single else " (" + ", ".join(f"{k} = {v:g}" for k, v in loading) + ")"
+        auto_colour = "tab:red" if single else palette[index]
+        for run in [r for r in predictions if _loading_key(r) == loading]:
+            arrays = run.arrays()
+            for order, colour in ((3, "0.55"), (5, "k" if single else palette[index])):
+                if f"order{order}_branch_speed_mps" not in arrays or (order == 3 and not single):
+                    continue
+                speeds = arrays[f"order{order}_branch_speed_mps"]
+                branch = arrays[f"order{order}_branch_amplitude_rad"][:, :, 0]  # [unstable, stable]
+                for b, (style, kind) in enumerate((("--", "unstable"), ("-", "stable"))):
+                    if np.isfinite(branch[:, b]).any():
+                        label = f"normal form order {order}, {kind}{tag}"
+                        ax.plot(speeds, branch[:, b], style, color=colour, lw=1.0, label=label)
+        for run in [r for r in cycles if _loading_key(r) == loading]:
+            branch = run.document.get("branch", {})
+            speeds = np.asarray(branch.get("speed_mps", []), dtype=float)
+            if not len(speeds):
                 continue
-            speeds = arrays[f"order{order}_branch_speed_mps"]
-            branch = arrays[f"order{order}_branch_amplitude_rad"][:, :, 0]  # [unstable, stable]
-            for b, (style, kind) in enumerate((("--", "unstable"), ("-", "stable"))):
-                if np.isfinite(branch[:, b]).any():
-                    label = f"normal form order {order}, {kind}"
-                    ax.plot(speeds, branch[:, b], style, color=colour, lw=1.2, label=label)
-    for run in cycles:
-        branch = run.document.get("branch", {})
-        speeds = np.asarray(branch.get("speed_mps", []), dtype=float)
-        if len(speeds):
-            first = next(iter(branch["amplitude_rad"]))
-            amplitude = np.asarray(branch["amplitude_rad"][first], dtype=float)
+            amplitude = np.asarray(next(iter(branch["amplitude_rad"].values())), dtype=float)
             stable = np.asarray(branch["stable"], dtype=bool)
             for mask, style, kind in ((stable, "-", "stable"), (~stable, ":", "unstable")):
                 if mask.any():
+                    label = f"AUTO-07p, {kind}{tag}"
                     ax.plot(
                         speeds,
                         np.where(mask, amplitude, np.nan),
                         style,
-                        color="tab:red",
-                        lw=2,
-                        label=f"AUTO-07p, {kind}",
+                        color=auto_colour,
+                        lw=2.2,
+                        label=label,
                     )
-    shooting_done = False
-    for run in thresholds:
-        document = run.document
-        speed = document["speed_mps"]
-        if document.get("shooting_cycle_rad") and not shooting_done:
-            ax.plot(
-                speed, document["shooting_cycle_rad"], "D", color="tab:purple", mfc="none", label="shooting"
-            )
-            shooting_done = True
-        for engine in document["engines"]:
-            if engine.get("threshold_rad") is not None:
-                name = engine["engine"]
-                ax.plot(
-                    speed,
-                    engine["threshold_rad"],
-                    "x",
-                    color=ENGINE_COLOURS.get(name),
-                    ms=9,
-                    label=f"threshold {name}",
-                )
+        for run in [r for r in thresholds if _loading_key(r) == loading]:
+            document = run.document
+            speed = document["speed_mps"]
+            if document.get("shooting_cycle_rad"):
+                shooting = document["shooting_cycle_rad"]
+                ax.plot(speed, shooting, "D", color="tab:purple", mfc="none", label=f"shooting{tag}")
+            for engine in document["engines"]:
+                if engine.get("threshold_rad") is not None:
+                    name = engine["engine"]
+                    colour = ENGINE_COLOURS.get(name)
+                    ax.plot(
+                        speed,
+                        engine["threshold_rad"],
+                        "x",
+                        color=colour,
+                        ms=9,
+                        label=f"threshold {name}{tag}",
+                    )
     ax.set_xlabel("forward speed V [m/s]")
     ax.set_ylabel("amplitude of phi_1 [rad]")
-    ax.set_ylim(bottom=0)
+    ax.set_ylim(0, min(ax.get_ylim()[1], 1.6))
     ax.set_title(f"{results.name}: limit-cycle amplitude")
     ax.grid(alpha=0.3)
     handles, labels = ax.get_legend_handles_labels()
     unique = dict(zip(labels, handles, strict=True))
-    ax.legend(unique.values(), unique.keys(), fontsize=8)
+    ax.legend(unique.values(), unique.keys(), fontsize=7)
     return _save(plt, figure, path)
 
 
@@ -161,7 +174,8 @@ def fig5_histories(results, path: Path) -> Path | None:
             ax.plot(t, x[:, 0], lw=0.8, label=f"({label}) {case['amplitude_rad']:.4f} rad: {case['outcome']}")
         for sign in (1, -1):
             ax.axhline(sign * threshold, color="k", ls=":", lw=0.8)
-        ax.set_ylim(-2.5 * threshold, 2.5 * threshold)
+        peak = max(np.max(np.abs(arrays[f"case_{c['label']}_x"][:, 0])) for c in engine["cases"])
+        ax.set_ylim(-1.05 * peak, 1.05 * peak)
         ax.set_title(
             f"{engine['engine']} at V = V_c {run.document['lambda_mps']:+g} m/s: "
             f"threshold {threshold:.5f} rad (dotted)",

@@ -21,7 +21,7 @@ BRANCH_SPEED_SPAN_MPS = 8.0
 
 BRANCH_SAMPLES = 161
 
-COMPARISON_OFFSETS_MPS = (-0.25, -0.5, -1.0, -2.0, -3.0, -4.0)
+COMPARISON_OFFSETS_MPS = (-4.0, -3.0, -2.0, -1.0, -0.5, -0.25, 0.25, 0.5, 1.0, 2.0, 3.0, 4.0)
 """Speeds V - V_c [m/s] where the unstable-cycle amplitude is stored exactly (report tables)."""
 EIGENVALUE_SAMPLES = 120
 
@@ -66,16 +66,15 @@ def _predict(spec, vehicle) -> tuple[str, dict, dict]:
                     branch[k, int(is_stable)] = [amplitudes[n] for n in names]
             arrays[f"order{order}_branch_speed_mps"] = speeds
             arrays[f"order{order}_branch_amplitude_rad"] = branch
-            # Exact values at fixed offsets from V_c (for tables; the samples above are for plots).
+            # Exact values at fixed offsets from V_c (for tables; the samples above are for plots):
+            # the cycle born at the Hopf point, unstable when subcritical, stable when supercritical.
             at_offsets = np.full((len(COMPARISON_OFFSETS_MPS), len(names)), np.nan)
             for k, offset in enumerate(COMPARISON_OFFSETS_MPS):
-                stable = prediction.radii_stable(critical + offset)
-                for amplitudes, is_stable in zip(
-                    prediction.amplitudes(critical + offset), stable, strict=True
-                ):
-                    if not is_stable:
-                        at_offsets[k] = [amplitudes[n] for n in names]
-            arrays[f"order{order}_unstable_at_offsets_rad"] = at_offsets
+                branches = prediction.amplitudes(critical + offset)
+                if branches:  # the smallest cycle is the one born at the Hopf point
+                    at_offsets[k] = [branches[0][n] for n in names]
+            arrays[f"order{order}_hopf_cycle_at_offsets_rad"] = at_offsets
+            arrays["comparison_offsets_mps"] = np.array(COMPARISON_OFFSETS_MPS)
         documents[f"order{order}"] = document
     derivation = derive(vehicle, order=3)
     system = TruncatedSystem(derivation, vehicle_parameter_vector(derivation, vehicle))
