@@ -45,6 +45,8 @@ class BatchResults:
     runs: list[StoredRun]
     scenario_text: str
     vehicle_text: str
+    vary_label: str | None = None
+    vary_offset: float = 0.0
 
     def of(self, study: str) -> list[StoredRun]:
         """The runs of one study."""
@@ -77,4 +79,6 @@ def load_batch(out_dir: str | Path) -> BatchResults:
         runs=runs,
         scenario_text=(out_dir / "scenario.toml").read_text(),
         vehicle_text=(out_dir / "vehicle.toml").read_text(),
+        vary_label=(index.get("vary") or {}).get("label"),
+        vary_offset=(index.get("vary") or {}).get("offset") or 0.0,
     )

@@ -46,10 +46,12 @@ def report_markdown(results, plots: list[str]) -> str:
                     [
                         _loading(run),
                         order.removeprefix("order"),
-                        _number(d["critical_speed_mps"]),
+                        _number(d["critical_speed_mps"])
+                        if d["critical_speed_mps"] is not None
+                        else "stable in {:g} to {:g} m/s".format(*d["speed_range_mps"]),
                         _number(d["frequency_rad_s"], ".5f"),
                         _number(d["growth_slope_per_m"], ".6g"),
-                        str(d["hopf"]),
+                        d["hopf"] or "-",
                         _number(d["K3"], ".6g"),
                         _number(d.get("K5"), ".6g"),
                         _number(d.get("fold_speed_mps"), ".4f"),
@@ -124,6 +126,32 @@ def report_markdown(results, plots: list[str]) -> str:
                 ],
                 amplitude_rows,
             )
+    gh_runs = [r for r in results.of("generalized_hopf") if r.status == "completed"]
+    if gh_runs:
+        lines += ["## Generalized-Hopf point (K3 = 0): predicted vs AUTO-07p", ""]
+        rows = []
+        for run in gh_runs:
+            d = run.document
+            auto = (d.get("auto") or {}).get("generalized_hopf")
+            for point in d["predicted"]:
+                near = auto is not None and point is min(
+                    d["predicted"], key=lambda q: abs(q["loading"] - auto["loading"])
+                )
+                rows.append(
+                    [
+                        d["key"],
+                        f"{point['loading']:.7f}",
+                        f"{point['speed_mps']:.6f}",
+                        f"{auto['loading']:.7f}" if near else "-",
+                        f"{auto['speed_mps']:.6f}" if near else "-",
+                        f"{auto['loading'] - point['loading']:+.2e} m" if near else "-",
+                    ]
+                )
+            if not d["predicted"]:
+                rows.append([d["key"], "none in range", "-", "-", "-", "-"])
+        lines += _table(
+            ["key", "predicted d_0", "V_c there [m/s]", "AUTO d_0", "AUTO V [m/s]", "AUTO - predicted"], rows
+        )
     onsets = [r for r in results.of("onset")]
     if onsets:
         lines += ["## Simulated onset speed vs predicted V_c", ""]

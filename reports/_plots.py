@@ -50,7 +50,7 @@ def stability_boundary(results, path: Path) -> Path | None:
     key = predictions[0].loading[0]
     plt, figure, axes = _figure()
     ax = axes[0, 0]
-    values = np.array([r.loading[1] for r in predictions])
+    values = np.array([r.loading[1] for r in predictions]) + results.vary_offset
     order3 = [
         r.document["predictions"].get("order3") or r.document["predictions"]["order5"] for r in predictions
     ]
@@ -66,8 +66,31 @@ def stability_boundary(results, path: Path) -> Path | None:
     onsets = [r for r in results.of("onset") if r.status == "completed" and r.loading]
     for run in onsets:
         colour = ENGINE_COLOURS.get(run.parameters["engine"])
-        ax.plot(run.loading[1], run.document["onset_speed_mps"], "x", color=colour, ms=8)
-    ax.set_xlabel(key)
+        ax.plot(
+            run.loading[1] + results.vary_offset, run.document["onset_speed_mps"], "x", color=colour, ms=8
+        )
+    for run in [r for r in results.of("generalized_hopf") if r.status == "completed"]:
+        for point in run.document["predicted"]:
+            ax.plot(
+                point["loading"] + results.vary_offset,
+                point["speed_mps"],
+                "*",
+                color="tab:red",
+                ms=12,
+                label="generalized Hopf (K3 = 0), predicted",
+            )
+        auto = (run.document.get("auto") or {}).get("generalized_hopf")
+        if auto:
+            ax.plot(
+                auto["loading"] + results.vary_offset,
+                auto["speed_mps"],
+                "+",
+                color="k",
+                ms=14,
+                mew=2,
+                label="generalized Hopf, AUTO-07p",
+            )
+    ax.set_xlabel(results.vary_label or key)
     ax.set_ylabel("critical speed V_c [m/s]")
     ax.set_title(
         f"{results.name}: stability boundary" + (" (x: simulated onset per engine)" if onsets else "")

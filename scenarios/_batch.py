@@ -224,6 +224,8 @@ def run_batch(
     document = {
         "scenario": scenario.name,
         "description": scenario.description,
+        # How reports show the varied key: label (value + offset), e.g. d1 [m] = cm_x_m + 7.7.
+        "vary": {"key": scenario.vary_key, "label": scenario.vary_label, "offset": scenario.vary_offset},
         "runs": index,
         "statuses": statuses,
         "skipped": summary.skipped,

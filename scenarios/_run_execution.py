@@ -173,7 +173,48 @@ def _cycles(spec, vehicle) -> tuple[str, dict, dict]:
     return "completed", result.document(), {}
 
 
-EXECUTORS = {"predict": _predict, "simulate": _simulate, "onset": _onset, "fig5": _fig5, "cycles": _cycles}
+def _generalized_hopf(spec, vehicle) -> tuple[str, dict, dict]:
+    """Predicted generalized-Hopf points (K3 = 0) over the loading values, and AUTO's nearest one."""
+    from combistab.derive import LoadingSweep
+
+    p = spec["parameters"]
+    values = sorted(p["values"])
+    sweep = LoadingSweep(spec["vehicle_path"], p["key"], order=5)
+    points = sweep.sweep(values)
+    predicted = []
+    for left, right in zip(points, points[1:], strict=False):
+        found = sweep.generalized_hopf([left, right])
+        if found is not None:
+            predicted.append(
+                {
+                    "loading": found.value,
+                    "speed_mps": found.critical_speed_mps,
+                    "dK3_dd": found.dK3_dd,
+                    "K5": found.K5,
+                }
+            )
+    document = {
+        "key": p["key"],
+        "loading_range": [values[0], values[-1]],
+        "predicted": predicted,
+        "auto": None,
+    }
+    if p["auto"]:
+        from combistab.engines import generalized_hopf
+
+        result = generalized_hopf(spec["vehicle_path"], p["key"], (values[0], values[-1]), start=p["start"])
+        document["auto"] = result.document()
+    return "completed", document, {}
+
+
+EXECUTORS = {
+    "predict": _predict,
+    "simulate": _simulate,
+    "onset": _onset,
+    "fig5": _fig5,
+    "cycles": _cycles,
+    "generalized_hopf": _generalized_hopf,
+}
 
 
 def execute_run(spec: dict[str, Any]) -> RunOutcome:

@@ -11,6 +11,7 @@ simulate   loading value x engine x speed x disturbance                 time his
 onset      loading value x engine                                       onset speed
 fig5       loading value x engine x lambda                              threshold, 3 cases
 cycles     loading value                                                AUTO-07p branch
+generalized_hopf  the whole [vary] range (needs [vary])                 d_0 predicted, AUTO
 ========== ============================================================ =====================
 
 Every problem of a file is reported at once, as ``file: key.path: value: rule`` (the vehicle
@@ -29,7 +30,7 @@ from typing import Any
 from ._problems import InputFileError, InvalidInputError, Problem
 from ._table_reader import TableReader, read_toml_file
 
-STUDIES = ("predict", "simulate", "onset", "fig5", "cycles")
+STUDIES = ("predict", "simulate", "onset", "fig5", "cycles", "generalized_hopf")
 """The study tables a scenario may have, in the order their runs are listed."""
 
 ENGINE_NAMES = ("native", "truncated", "truncated5", "exudyn", "mujoco")
@@ -90,6 +91,8 @@ class Scenario:
     vary_values: tuple[float, ...]
     studies: dict[str, dict[str, Any]]
     outputs: dict[str, bool] = field(default_factory=dict)
+    vary_label: str | None = None
+    vary_offset: float = 0.0
 
     def runs(self) -> list[RunSpec]:
         """Every run of the batch, in a fixed order (study, loading, engine, speed, disturbance)."""
@@ -145,6 +148,10 @@ class Scenario:
             study = self.studies.get("cycles")
             if study is not None:
                 add("cycles", {"loading": loading, **study}, load_label)
+        study = self.studies.get("generalized_hopf")
+        if study is not None and self.vary_key:
+            parameters = {"loading": {}, "key": self.vary_key, "values": list(self.vary_values), **study}
+            add("generalized_hopf", parameters, [])
         return specs
 
 
@@ -298,6 +305,10 @@ def _read_study(name: str, reader: TableReader) -> tuple[dict[str, Any], bool]:
                 reader.report(f"lambdas_mps[{k}]", lam, "must be < 0 (the stable side of V_c)")
         study["lambdas_mps"] = lambdas
         study["duration_s"] = reader.number("duration_s", optional=True, above=0.0) or 120.0
+    elif name == "generalized_hopf":
+        study["start"] = reader.number("start", optional=True)
+        auto = reader.boolean("auto", optional=True)
+        study["auto"] = True if auto is None else auto
     elif name == "cycles":
         speed_range = _number_list(reader, "speed_range_mps", above=0.0)
         if speed_range is not None and (len(speed_range) != 2 or not speed_range[0] < speed_range[1]):
@@ -322,11 +333,13 @@ def load_scenario(path: str | Path) -> Scenario:
         if not vehicle_path.is_file():
             top.report("vehicle", vehicle_text, f"no such file (looked for {vehicle_path})")
             vehicle_path = None
-    vary_key, vary_values = None, ()
+    vary_key, vary_values, vary_label, vary_offset = None, (), None, 0.0
     vary = top.table("vary", optional=True)
     if vary is not None:
         vary_key = vary.string("key")
         values = _list_or_range(vary, "values", "range")
+        vary_label = vary.string("label", optional=True)
+        vary_offset = vary.number("offset", optional=True) or 0.0
         vary.finish()
         vary_values = tuple(values or ())
     studies, partial = {}, {}
@@ -350,13 +363,30 @@ def load_scenario(path: str | Path) -> Scenario:
         problems.append(
             Problem("(document)", "(no study)", f"name at least one study table: {', '.join(STUDIES)}")
         )
+    if "generalized_hopf" in partial and vary_key is None:
+        problems.append(
+            Problem(
+                "generalized_hopf", "(table)", "needs a [vary] table: the loading key and range to search"
+            )
+        )
     if vehicle_path is not None:
         _check_vehicle(vehicle_path, partial, problems)
     if vehicle_path is not None and vary_key is not None and not problems:
         _check_vary(path, vehicle_path, vary_key, vary_values, problems)
     if problems:
         raise InputFileError(str(path), problems)
-    return Scenario(name, description, path.resolve(), vehicle_path, vary_key, vary_values, studies, outputs)
+    return Scenario(
+        name,
+        description,
+        path.resolve(),
+        vehicle_path,
+        vary_key,
+        vary_values,
+        studies,
+        outputs,
+        vary_label,
+        vary_offset,
+    )
 
 
 def _check_vehicle(vehicle_path: Path, studies: dict, problems: list[Problem]) -> None:
