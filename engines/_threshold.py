@@ -8,8 +8,8 @@ from y0 = a e change from decaying to growing. It is found by bisection on a:
 
 1. A run from a e *grows* if it diverges (jackknife) or a later peak of |phi_1| exceeds
    ``grow_factor`` a; it *decays* if a later peak falls below ``decay_factor`` a; otherwise
-   (it lingers near the cycle for the whole run) it is *undecided* and the bisection stops,
-   reporting the bracket it reached.
+   (it lingers near the cycle for the whole run, or timed out) it is *undecided* and the
+   bisection stops, reporting the bracket it reached.
 2. Peaks in the first ``settle_s`` seconds are ignored: the start is not on the cycle's
    stable manifold's normal direction, and the first swing can overshoot either way.
 
@@ -25,7 +25,7 @@ import numpy as np
 
 from ._engine import Engine, RunResult, Status
 
-GROWS, DECAYS, UNDECIDED = "grows", "decays", "undecided"
+GROWS, DECAYS, UNDECIDED, NOT_RUN = "grows", "decays", "undecided", "not run"
 
 
 def critical_mode(linear: np.ndarray, phi_index: int = 0) -> tuple[complex, np.ndarray]:
@@ -64,7 +64,8 @@ def classify(
     if result.status is Status.DIVERGED:
         return GROWS, float(result.t[-1]) if len(result.t) else 0.0
     if result.status is not Status.COMPLETED:
-        raise ValueError(f"the run ended {result.status.value}: {result.message}")
+        # A timed-out or failed run decides nothing; the bisection stops on it.
+        return UNDECIDED, float(result.t[-1]) if len(result.t) else 0.0
     t, y = result.t, np.abs(result.state(state))
     peaks = np.flatnonzero((y[1:-1] > y[:-2]) & (y[1:-1] >= y[2:])) + 1
     for k in peaks[t[peaks] > settle_s]:

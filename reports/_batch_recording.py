@@ -312,7 +312,7 @@ def write_batch_recording(results, path: str | Path) -> Path:
             articulation=f"/articulation/{engine}/{label}",
         )
     for run in results.of("fig5"):
-        if run.status == "completed":
+        if run.status == "completed" and run.document["engines"][0].get("cases"):
             _log_fig5(rec, run)
     _log_bifurcation(rec, results)
     _log_eigenvalues(rec, results)

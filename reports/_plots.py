@@ -183,7 +183,9 @@ def amplitude_branches(results, path: Path) -> Path | None:
 
 
 def fig5_histories(results, path: Path) -> Path | None:
-    runs = [r for r in results.of("fig5") if r.status == "completed"]
+    runs = [
+        r for r in results.of("fig5") if r.status == "completed" and r.document["engines"][0].get("cases")
+    ]
     if not runs:
         return None
     plt, figure, axes = _figure(len(runs), 1, size=(9.0, 2.8 * len(runs)))

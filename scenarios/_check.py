@@ -88,6 +88,9 @@ def _auto_check(vehicle, critical: float) -> Check:
         return Check(
             "AUTO Hopf", None, critical, AUTO_RELATIVE_TOLERANCE, False, f"{type(error).__name__}: {error}"
         )
+    if result.exit_status != 0:
+        note = f"AUTO-07p exited with status {result.exit_status}"
+        return Check("AUTO Hopf", None, critical, AUTO_RELATIVE_TOLERANCE, False, note)
     if not result.hopf_speeds_mps:
         return Check("AUTO Hopf", None, critical, AUTO_RELATIVE_TOLERANCE, False, "AUTO found no Hopf point")
     nearest = min(result.hopf_speeds_mps, key=lambda v: abs(v - critical))

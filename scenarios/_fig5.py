@@ -18,10 +18,14 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ._vehicle import Vehicle
+
+if TYPE_CHECKING:
+    from combistab.engines import Threshold
 
 
 @dataclass(frozen=True)
@@ -41,7 +45,7 @@ class Fig5Engine:
     """One engine's threshold and cases; ``error`` is set (and the rest empty) if it failed."""
 
     engine: str
-    threshold: object | None = None
+    threshold: Threshold | None = None
     cases: list[Fig5Case] = field(default_factory=list)
     runs: dict = field(default_factory=dict, repr=False)
     wall_seconds: float = 0.0
@@ -158,6 +162,11 @@ def fig5(
     parameters = vehicle_parameter_vector(derivation, vehicle)
     direction = critical_direction(TruncatedSystem(derivation, parameters).linear(speed))
     guess = predicted5 or predicted3
+    if guess is None:
+        raise ValueError(
+            f"{vehicle.source}: no unstable limit cycle is predicted at V = {speed:.6f} m/s "
+            f"(lambda = {lambda_mps:g} m/s): nothing to start the bisection from"
+        )
     try:
         cycle, cycle_error = _shooting_cycle(derivation, parameters, speed, guess), None
     except Exception as error:  # noqa: BLE001 - recorded in the result: the engines still run
@@ -173,10 +182,16 @@ def fig5(
             )
             cases, runs = [], {}
             width = threshold.relative_width if threshold.converged else margin
+            # Without both ends of a bracket there is no threshold to run the cases around.
+            bracketed = np.isfinite(threshold.decays_rad) and np.isfinite(threshold.grows_rad)
             for label, factor in (
-                ("a", small_fraction),
-                ("b", 1 - max(margin, width)),
-                ("c", 1 + max(margin, width)),
+                ()
+                if not bracketed
+                else (
+                    ("a", small_fraction),
+                    ("b", 1 - max(margin, width)),
+                    ("c", 1 + max(margin, width)),
+                )
             ):
                 amplitude = factor * threshold.threshold_rad
                 run = engine.run(speed, amplitude * direction, duration_s)

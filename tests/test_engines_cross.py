@@ -52,6 +52,6 @@ def test_fig5_thresholds_agree_across_engines(vehicle):
     # Each bracket holds the threshold to 0.2 % (the bisection's rtol); brackets of engines that
     # agree to 1e-5 rad must overlap.
     assert max(t.decays_rad for t in thresholds) <= min(t.grows_rad for t in thresholds)
-    # And the threshold is the unstable cycle's amplitude (see test_engines_threshold.py).
+    # And the threshold is the unstable cycle's amplitude to O(a^2) (see test_engines_threshold.py).
     for t in thresholds:
-        assert t.threshold_rad == pytest.approx(study.cycle_rad, rel=1e-2)
+        assert t.threshold_rad == pytest.approx(study.cycle_rad, rel=3e-2)

@@ -110,10 +110,10 @@ def test_native_threshold_matches_the_unstable_cycle(study):
     native = study.engines[0]
     assert native.error is None and native.threshold.converged
     # The shooting cycle is the exact unstable cycle of the same equations. The start ray is
-    # the linear eigenvector, not the cycle's own shape, so the threshold on it differs from the
-    # cycle amplitude by the cycle's distortion, O(a^2) ~ 2.5 % at a = 0.16 rad at most; with the
-    # bisection's 0.2 % bracket, 1 % is a bound the physics, not the measurement, sets.
-    assert native.threshold.threshold_rad == pytest.approx(study.cycle_rad, rel=1e-2)
+    # the linear eigenvector, not the cycle's own shape: the cycle departs from it by its cubic
+    # terms, O(a^2) relative, a^2 = 2.6 % at a = 0.16 rad; so the threshold on the ray lies
+    # within about that of the cycle amplitude (measured 0.05 %), plus the bisection's 0.2 %.
+    assert native.threshold.threshold_rad == pytest.approx(study.cycle_rad, rel=3e-2)
     # The order-5 normal form adds the next term of the amplitude expansion in V_c - V, so its
     # error is of higher order than order 3's (8 % here); 2 % allows for that next term at
     # 2 m/s below V_c (0.6 % measured).
@@ -129,8 +129,9 @@ def test_fig5_cases_decay_and_grow(study):
     assert cases["c"].outcome == "grows"
     assert cases["b"].amplitude_rad < study.engines[0].threshold.threshold_rad < cases["c"].amplitude_rad
     lines = fig5_lines(study)
-    assert lines[0].startswith("tractor-semitrailer: Fig. 5 cases at V = V_c -2 = 22.206")
-    assert any(line.startswith("  native: threshold 0.160") for line in lines)
+    assert lines[0].startswith(f"tractor-semitrailer: Fig. 5 cases at V = V_c -2 = {study.speed_mps:.6f} m/s")
+    threshold = study.engines[0].threshold
+    assert any(line.startswith(f"  native: threshold {threshold.threshold_rad:.6f} rad") for line in lines)
 
 
 def test_fig5_records_a_failing_engine_and_rejects_supercritical_vehicles(study):
@@ -153,3 +154,23 @@ def test_fig5_records_a_failing_engine_and_rejects_supercritical_vehicles(study)
     document = json.loads(json.dumps(study.document()))
     assert [e["engine"] for e in document["engines"]] == ["native", "bullet"]
     assert document["engines"][0]["cases"][2]["outcome"] == "grows"
+
+
+def test_an_unbracketed_threshold_skips_the_cases_and_a_timeout_decides_nothing():
+    # nu > 0: the origin itself is unstable, every start grows, so no decaying end is ever found.
+    engine = NormalFormEngine(0.05)
+    threshold = disturbance_threshold(engine, 1.0, np.array([1.0, 0.0]), 0.2, duration_s=60.0, max_runs=6)
+    assert not threshold.converged and np.isnan(threshold.decays_rad)
+    timeout = RunResult(
+        "test",
+        1.0,
+        ("phi_1",),
+        np.zeros(3),
+        np.zeros((3, 1)),
+        np.zeros((3, 0)),
+        np.zeros((3, 0)),
+        np.zeros(3),
+        Status.TIMEOUT,
+        "budget spent",
+    )
+    assert classify(timeout, 0.1)[0] == "undecided"

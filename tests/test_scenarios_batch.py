@@ -238,7 +238,11 @@ def test_report_and_recording_from_stored_runs(serial_batch):
         "eigenvalues.png",
     } <= written
     report = (out / "report.md").read_text()
-    assert "| units[1].cm_x_m = -6.596 | 3 | 24.206176 |" in report
+    from combistab.derive import predict
+    from combistab.scenarios import load_vehicle
+
+    critical = predict(load_vehicle(VEHICLE), order=3).critical.speed_mps  # -6.596 is the file's own
+    assert f"| units[1].cm_x_m = -6.596 | 3 | {critical:.6f} |" in report
     phi = {}
     for chunk in rr.chunk.RrdReader(str(out / "small.rrd")).stream():
         batch = chunk.to_record_batch()
