@@ -15,7 +15,9 @@ Contract for implementers (a subclass of :class:`Engine`):
    ``Status.TIMEOUT`` when the wall-clock budget is spent.
 4. ``_outputs(speed, states)`` returns the slip angles, tyre forces and drive force at the
    sampled states, computed by the engine itself (its own kinematics and constraint force with
-   the shared tyre plug-in), so that no engine borrows another's equations.
+   the shared tyre plug-in), so that no engine borrows another's equations. It is called right
+   after ``_run_impl`` with that run's states, so an engine may use what it recorded during
+   the run (exudyn reads its constraint multiplier that way).
 
 :meth:`Engine.run` checks the arguments, calls ``_run_impl`` and returns a frozen
 :class:`RunResult`.
@@ -31,6 +33,12 @@ import numpy as np
 
 JACKKNIFE_RAD = np.pi / 2
 """Articulation angle [rad] past which a run counts as a jackknife (diverged)."""
+
+
+JACKKNIFE = "an articulation angle reached 90 degrees (jackknife)"
+ROLLING_BACK = "a wheel's longitudinal velocity reached zero (slip angle past 90 degrees)"
+NON_FINITE = "the state became non-finite"
+"""The reasons a run diverges, as every engine words them after "diverged at t = ... s: "."""
 
 
 class Status(enum.Enum):

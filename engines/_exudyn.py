@@ -65,7 +65,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._engine import JACKKNIFE_RAD, Engine, Status
+from ._engine import JACKKNIFE, JACKKNIFE_RAD, ROLLING_BACK, Engine, Status
 from ._tyre import tyre_model
 
 TYRE_FUNCTIONS = ("symbolic", "python")
@@ -588,13 +588,13 @@ class ExudynEngine(Engine):
                 articulation = q[rear] - q[front]
                 # Written so that NaN fails the test too.
                 if not abs(articulation) < JACKKNIFE_RAD:
-                    what = "an articulation angle reached 90 degrees (jackknife)"
+                    what = JACKKNIFE
                     return self._stop(Status.DIVERGED, t, what if isfinite(articulation) else "")
             for k, b_max, b_min in rolling:
                 psi, psi_t = q[k + 2], q_t[k + 2]
                 slowest = cos(psi) * q_t[k] + sin(psi) * q_t[k + 1] - psi_t * (b_max if psi_t > 0 else b_min)
                 if not slowest > 0.0:
-                    what = "a wheel's longitudinal velocity reached zero (slip angle past 90 degrees)"
+                    what = ROLLING_BACK
                     return self._stop(Status.DIVERGED, t, what if isfinite(slowest) else "")
             if clock() > control.deadline:
                 return self._stop(Status.TIMEOUT, t, "")

@@ -72,14 +72,12 @@ import mujoco
 import numpy as np
 from combistab.scenarios import lumped_wheels
 
-from ._engine import JACKKNIFE_RAD, Engine, Status
+from ._engine import JACKKNIFE, JACKKNIFE_RAD, NON_FINITE, ROLLING_BACK, Engine, Status
 from ._tyre import TyreModel, tyre_model
 
 _SIDE_NAMES = {1: "L", -1: "R"}
 _BODY, _XBODY = mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_XBODY
-_ROLLING_BACK = "a wheel's longitudinal velocity reached zero (slip angle past 90 degrees)"
-_NON_FINITE = "the state became non-finite"
-_JACKKNIFE = "an articulation angle reached 90 degrees (jackknife)"
+_ROLLING_BACK, _NON_FINITE, _JACKKNIFE = ROLLING_BACK, NON_FINITE, JACKKNIFE
 
 
 def _site_name(vehicle, wheel) -> str:

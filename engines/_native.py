@@ -16,7 +16,7 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ._engine import JACKKNIFE_RAD, Engine, Status
+from ._engine import JACKKNIFE, JACKKNIFE_RAD, NON_FINITE, ROLLING_BACK, Engine, Status
 
 CHUNK_SAMPLES = 1000
 """Samples per solve_ivp call (10 s at the default 0.01 s); the budget is checked within each."""
@@ -57,7 +57,7 @@ class NativeEngine(Engine):
         self._derivation = derive(vehicle, order=3)
         self._parameters = vehicle_parameter_vector(self._derivation, vehicle)
         if tuple(self._derivation.states) != self.state_names:
-            raise AssertionError(f"derive/ states {self._derivation.states} differ from {self.state_names}")
+            raise RuntimeError(f"derive/ states {self._derivation.states} differ from {self.state_names}")
         self._articulation = range(len(vehicle.units) - 1)
         self._compiled = None
 
@@ -88,11 +88,7 @@ class NativeEngine(Engine):
         # Terminal events need a sign change: a start already out of range is caught here.
         outside = [k for k, event in enumerate(events) if not event(0.0, initial_state) > 0]
         if outside:
-            what = (
-                "an articulation angle reached 90 degrees (jackknife)"
-                if outside[0] < len(events) - 1
-                else "a wheel's longitudinal velocity reached zero (slip angle past 90 degrees)"
-            )
+            what = JACKKNIFE if outside[0] < len(events) - 1 else ROLLING_BACK
             state = np.asarray(initial_state, dtype=float)[None, :]
             return sample_times[:1], state, Status.DIVERGED, f"diverged at t = 0.0000 s: {what}", calls
         # Integrated in chunks of CHUNK_SAMPLES samples, so that a run over its budget still
@@ -126,15 +122,13 @@ class NativeEngine(Engine):
         times = np.concatenate(pieces_t) if pieces_t else np.zeros(0)
         states = np.concatenate(pieces_y) if pieces_y else np.zeros((0, len(initial_state)))
         if solution is None:
-            return times, states, Status.TIMEOUT, "", calls
+            reached = f"{times[-1]:.4f}" if len(times) else "0"
+            message = f"the wall-clock budget of {budget_s:g} s was spent at t = {reached} s"
+            return times, states, Status.TIMEOUT, message, calls
         if solution.status == 1:
             t_stop = min(t[0] for t in solution.t_events if len(t))
             kind = [k for k, t in enumerate(solution.t_events) if len(t) and t[0] == t_stop][0]
-            what = (
-                "an articulation angle reached 90 degrees (jackknife)"
-                if kind < len(events) - 1
-                else ("a wheel's longitudinal velocity reached zero (slip angle past 90 degrees)")
-            )
+            what = JACKKNIFE if kind < len(events) - 1 else ROLLING_BACK
             return times, states, Status.DIVERGED, f"diverged at t = {t_stop:.4f} s: {what}", calls
         if solution.status != 0:
             if not np.all(np.abs(last[1]) < UNBOUNDED_STATE):
@@ -146,7 +140,7 @@ class NativeEngine(Engine):
                 return times, states, Status.DIVERGED, message, calls
             return times, states, Status.FAILED, solution.message, calls
         if not np.all(np.isfinite(states)):
-            return times, states, Status.DIVERGED, "the state became non-finite", calls
+            return times, states, Status.DIVERGED, NON_FINITE, calls
         return times, states, Status.COMPLETED, "", calls
 
     def _outputs(self, speed: float, states: np.ndarray):

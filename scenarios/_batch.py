@@ -188,8 +188,8 @@ def run_batch(
     shutil.copyfile(scenario.vehicle_path, out_dir / "vehicle.toml")
     specs = scenario.runs()
     by_id = {s.run_id: s for s in specs}
-    if len(by_id) != len(specs):
-        raise AssertionError("run identifiers are not unique")
+    if len(by_id) != len(specs):  # load_scenario rejects repeated values; this is a bug guard
+        raise RuntimeError(f"{scenario.source}: two runs share an identifier")
     pending = [s for s in specs if stored_record(runs_dir, s) is None]
     payloads = [asdict(s) for s in pending]
     bar = Progress(len(pending), progress)

@@ -275,7 +275,10 @@ def _simulate(args: argparse.Namespace) -> int:
             f"{vehicle.name}: {result.engine} at {result.speed_mps:g} m/s for {args.duration:g} s: "
             f"{result.status.value}"
         )
-        print(f"  {result.message}; {result.wall_seconds:.3f} s wall, {result.cost}")
+        cost = ", ".join(
+            f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in result.cost.items()
+        )
+        print(f"  {result.message}; {result.wall_seconds:.3f} s wall; cost: {cost}")
         for name, peak in peaks.items():
             print(f"  max |{name}| = {peak:.6g} rad, final {result.state(name)[-1]:+.6g} rad")
         for path in written:
