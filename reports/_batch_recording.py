@@ -5,7 +5,8 @@ Entities:
 - ``/inputs/scenario``, ``/inputs/vehicle``: the files as run (text documents);
 - ``/runs/<engine>/<run>/...``: every simulate run's signals (states, tyre forces and slip
   angles, drive force; see :func:`~._run_recording.log_run`), its articulation angles under
-  ``/articulation/<engine>/<run>/phi_i`` (one view per engine gathers them), and its top view
+  ``/articulation/<engine>/<run>/phi_i`` (one view per engine gathers them) with the linear
+  prediction of phi_1's envelope (+-, ``linear_envelope_*``) beside it, and its top view
   under ``/vehicle/<engine>/<run>``;
 - ``/fig5/<engine>/<lambda>/case_<a|b|c>/phi_1`` with the bisected threshold (+-) and the
   predicted order-5 unstable-cycle amplitude (+-) beside the signal as constant series;
@@ -234,15 +235,10 @@ def _bifurcation_bounds(results):
     return rrb.VisualBounds2D(x_range=[low - 1.5, high], y_range=[-AMPLITUDE_SCALE * 1.05, 1.0])
 
 
-def write_batch_recording(results, path: str | Path) -> Path:
-    """Write the batch's .rrd (see the module docstring) and return its path."""
-    import rerun as rr
+def batch_blueprint(results):
+    """(blueprint, origins of its views): the layout the viewer opens the batch recording with."""
     import rerun.blueprint as rrb
-    from combistab.scenarios._vehicle_file import vehicle_from_mapping
 
-    path = Path(path)
-    vehicle_document = tomllib.loads(results.vehicle_text)
-    rec = rr.RecordingStream("combistab", recording_id=f"batch-{results.name}")
     simulations = [r for r in results.of("simulate") if r.status != "failed"]
     engines = list(dict.fromkeys(r.parameters["engine"] for r in simulations))
     first = simulations[0] if simulations else None
@@ -275,7 +271,8 @@ def write_batch_recording(results, path: str | Path) -> Path:
     tabs = [main]
     if fig5_views:
         tabs.append(rrb.Vertical(*fig5_views, name="Fig. 5"))
-    tabs.append(rrb.Spatial2DView(origin="/eigenvalues", name="eigenvalues: Re [1/s] vs Im [rad/s]"))
+    if any(r.status == "completed" for r in results.of("predict")):
+        tabs.append(rrb.Spatial2DView(origin="/eigenvalues", name="eigenvalues: Re [1/s] vs Im [rad/s]"))
     tabs.append(
         rrb.Horizontal(
             rrb.TextDocumentView(origin="/inputs/scenario", name="scenario"),
@@ -284,6 +281,29 @@ def write_batch_recording(results, path: str | Path) -> Path:
         )
     )
     blueprint = rrb.Blueprint(rrb.Tabs(*tabs), collapse_panels=True)
+    origins = [view.origin for view in _views(blueprint.root_container)]
+    return blueprint, origins
+
+
+def _views(container):
+    """Every view in a blueprint container tree."""
+    for item in container.contents:
+        if hasattr(item, "contents") and not hasattr(item, "origin"):
+            yield from _views(item)
+        else:
+            yield item
+
+
+def write_batch_recording(results, path: str | Path) -> Path:
+    """Write the batch's .rrd (see the module docstring) and return its path."""
+    import rerun as rr
+    from combistab.scenarios._vehicle_file import vehicle_from_mapping
+
+    path = Path(path)
+    vehicle_document = tomllib.loads(results.vehicle_text)
+    rec = rr.RecordingStream("combistab", recording_id=f"batch-{results.name}")
+    simulations = [r for r in results.of("simulate") if r.status != "failed"]
+    blueprint, _ = batch_blueprint(results)
     path.parent.mkdir(parents=True, exist_ok=True)
     rec.save(path, default_blueprint=blueprint)
     rec.log("/inputs/scenario", rr.TextDocument(results.scenario_text, media_type="text/plain"), static=True)
@@ -300,8 +320,17 @@ def write_batch_recording(results, path: str | Path) -> Path:
             for key, value in loading:
                 document = with_value(document, key, value, source="vehicle.toml")
             vehicles[loading] = vehicle_from_mapping(document, source="vehicle.toml")
-        result = _stored_result(run, run.arrays())
+        arrays = run.arrays()
+        result = _stored_result(run, arrays)
         engine, label = run.parameters["engine"], _label(run)
+        if "predicted_envelope" in arrays and len(result.t):
+            times = [rr.TimeColumn("sim_time", duration=result.t)]
+            for sign, suffix in ((1, "plus"), (-1, "minus")):
+                rec.send_columns(
+                    f"/articulation/{engine}/{label}/linear_envelope_{suffix}",
+                    indexes=times,
+                    columns=rr.Scalars.columns(scalars=sign * arrays["predicted_envelope"]),
+                )
         log_run(
             rec,
             vehicles[loading],

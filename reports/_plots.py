@@ -228,6 +228,16 @@ def simulation_histories(results, path: Path, *, max_panels: int = 12) -> Path |
         for run in groups[key]:
             arrays = run.arrays()
             engine = run.parameters["engine"]
+            if "predicted_envelope" in arrays and engine == groups[key][0].parameters["engine"]:
+                for sign in (1, -1):
+                    ax.plot(
+                        arrays["t"],
+                        sign * arrays["predicted_envelope"],
+                        ":",
+                        color="0.4",
+                        lw=0.8,
+                        label="linear envelope" if sign > 0 else None,
+                    )
             ax.plot(
                 arrays["t"],
                 arrays["x"][:, 0],
@@ -235,6 +245,8 @@ def simulation_histories(results, path: Path, *, max_panels: int = 12) -> Path |
                 color=ENGINE_COLOURS.get(engine),
                 label=f"{engine} ({run.status})",
             )
+        peak = max(float(np.max(np.abs(r.arrays()["x"][:, 0]))) for r in groups[key])
+        ax.set_ylim(-1.2 * peak, 1.2 * peak)  # the linear envelope may grow far past the run
         loading = ", ".join(f"{k} = {v:g}" for k, v in key[0])
         disturbance = ", ".join(f"{k} = {v:g}" for k, v in key[2])
         ax.set_title(f"V = {key[1]:g} m/s, {disturbance}{'; ' + loading if loading else ''}", fontsize=9)

@@ -118,8 +118,19 @@ def _simulate(spec, vehicle) -> tuple[str, dict, dict]:
         "slip_angle": result.slip_angle,
         "tyre_force": result.tyre_force,
         "drive_force": result.drive_force,
+        "predicted_envelope": _predicted_envelope(vehicle, p["speed_mps"], initial, result.t),
     }
     return result.status.value, document, arrays
+
+
+def _predicted_envelope(vehicle, speed: float, initial: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """The linear prediction of the envelope of phi_1 [rad] (n_t,), for the recording and plots."""
+    from combistab.derive import TruncatedSystem, derive, vehicle_parameter_vector
+    from combistab.derive._linear_stability import critical_mode_envelope
+
+    derivation = derive(vehicle, order=3)
+    a = TruncatedSystem(derivation, vehicle_parameter_vector(derivation, vehicle)).linear(speed)
+    return critical_mode_envelope(a, initial, times)
 
 
 def _onset(spec, vehicle) -> tuple[str, dict, dict]:

@@ -200,3 +200,28 @@ def test_truncation_error_scales_with_the_first_dropped_order(native, vehicle):
             )
         assert np.log2(errors[1] / errors[0]) == pytest.approx(order + 2, abs=0.7)
     assert engines[5].name == "truncated5" and engines[5].order == 5
+
+
+def test_small_oscillation_follows_the_linear_envelope(native, vehicle):
+    from combistab.derive._linear_stability import critical_mode_envelope
+
+    # Truth: the linear solution's critical mode, E(t) cos(omega t + theta) with
+    # E = 2 |c_k v_k[0]| exp(sigma t). Its peaks lie where tan(omega t + theta) = sigma / omega,
+    # at E / sqrt(1 + (sigma / omega)^2). After 15 s the faster modes (Re < -2.3 1/s) are down by
+    # e^-35. A sampled peak lies up to 0.005 s from the true one: the envelope moves by
+    # |sigma| 0.005 s = 3.7e-4 relative in that time, the cosine by 1 - cos(omega 0.005 s) =
+    # 3.5e-5; the nonlinear share at 1e-4 rad/s is ~1e-8. So 5e-4 relative (the exact linear
+    # solution, sampled alike, scatters by the same 3.7e-4).
+    speed, y0 = 22.0, np.array([0.0, 0.0, 0.0, 1e-4])
+    result = native.run(speed, y0, 40.0, outputs=False)
+    derivation = derive(vehicle, order=3)
+    a = derivation.truncated.linear(speed, vehicle_parameter_vector(derivation, vehicle))
+    envelope = critical_mode_envelope(a, y0, result.t)
+    phi = np.abs(result.state("phi_1"))
+    peaks = np.flatnonzero((phi[1:-1] > phi[:-2]) & (phi[1:-1] >= phi[2:])) + 1
+    peaks = peaks[result.t[peaks] > 15.0]
+    assert len(peaks) >= 10
+    critical = max(np.linalg.eigvals(a), key=lambda lam: lam.real if lam.imag > 0 else -np.inf)
+    factor = 1.0 / np.sqrt(1.0 + (critical.real / critical.imag) ** 2)
+    np.testing.assert_allclose(phi[peaks], factor * envelope[peaks], rtol=5e-4)
+    assert np.all(phi[result.t > 15.0] <= envelope[result.t > 15.0] * (1 + 1e-6))

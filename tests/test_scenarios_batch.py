@@ -243,6 +243,14 @@ def test_report_and_recording_from_stored_runs(serial_batch):
 
     critical = predict(load_vehicle(VEHICLE), order=3).critical.speed_mps  # -6.596 is the file's own
     assert f"| units[1].cm_x_m = -6.596 | 3 | {critical:.6f} |" in report
+    from combistab.reports._batch_recording import batch_blueprint
+    from combistab.reports._batch_results import load_batch
+
+    entities = {chunk.entity_path for chunk in rr.chunk.RrdReader(str(out / "small.rrd")).stream()}
+    _, origins = batch_blueprint(load_batch(out))
+    # Every view of the layout the viewer opens shows something that was logged.
+    for origin in origins:
+        assert any(e == origin or e.startswith(origin + "/") for e in entities), (origin, sorted(entities))
     phi = {}
     for chunk in rr.chunk.RrdReader(str(out / "small.rrd")).stream():
         batch = chunk.to_record_batch()
