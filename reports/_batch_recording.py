@@ -32,12 +32,14 @@ import numpy as np
 AMPLITUDE_SCALE = 10.0
 """Drawn units per radian of amplitude in the bifurcation diagram (x: 1 per m/s)."""
 
-ENGINE_COLOURS = {
-    "native": (31, 119, 180),
-    "exudyn": (255, 127, 14),
-    "mujoco": (44, 160, 44),
-    "truncated": (127, 127, 127),
-}
+
+def _engine_rgb(name: str) -> tuple[int, int, int]:
+    """An engine's colour in the plots, as 0-255 RGB (grey for an unknown engine)."""
+    from matplotlib.colors import to_rgb
+
+    from ._plots import ENGINE_COLOURS
+
+    return tuple(int(round(255 * c)) for c in to_rgb(ENGINE_COLOURS.get(name, "0.8")))
 
 
 def _stored_result(run, arrays):
@@ -157,7 +159,7 @@ def _log_bifurcation(rec, results) -> None:
                     f"/bifurcation/{_loading_segment(run)}/threshold/{name}/{_label(run)}",
                     rr.Points2D(
                         [[run.document["speed_mps"], -scale * engine["threshold_rad"]]],
-                        colors=[ENGINE_COLOURS.get(name, (200, 200, 200))],
+                        colors=[_engine_rgb(name)],
                         radii=0.25,
                     ),
                     static=True,

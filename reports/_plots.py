@@ -23,7 +23,9 @@ ENGINE_COLOURS = {
     "exudyn": "tab:orange",
     "mujoco": "tab:green",
     "truncated": "tab:gray",
+    "truncated5": "tab:purple",
 }
+"""Engine name -> matplotlib colour, used by the plots and (as RGB) by the recordings."""
 
 
 def _figure(rows: int = 1, columns: int = 1, size=(8.0, 5.0)):
