@@ -15,13 +15,12 @@ from ._auto_cycles import ContinuationSettings as ContinuationSettings
 from ._auto_cycles import Cycle as Cycle
 from ._auto_cycles import CycleBranch as CycleBranch
 from ._auto_cycles import HopfPoint as HopfPoint
-from ._auto_cycles import ShootingComparison as ShootingComparison
 from ._auto_cycles import continuation as continuation
-from ._auto_cycles import cycles_lines as cycles_lines
 from ._auto_cycles import model_continuation as model_continuation
-from ._auto_cycles import shooting_check as shooting_check
 from ._auto_generalized_hopf import GeneralizedHopfResult as GeneralizedHopfResult
 from ._auto_generalized_hopf import generalized_hopf as generalized_hopf
+from ._auto_shooting import ShootingComparison as ShootingComparison
+from ._auto_shooting import shooting_check as shooting_check
 from ._engine import Engine as Engine
 from ._engine import RunResult as RunResult
 from ._engine import Status as Status
@@ -57,7 +56,6 @@ __all__ = [
     "HopfPoint",
     "ShootingComparison",
     "continuation",
-    "cycles_lines",
     "generalized_hopf",
     "model_continuation",
     "shooting_check",

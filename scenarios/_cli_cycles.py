@@ -14,14 +14,15 @@ import argparse
 import json
 import sys
 
-from ._vehicle_file import load_vehicle
+import numpy as np
 
-DEFAULT_AUTO_DIR = "/usr/lib/auto-07p"
-"""AUTO-07p's folder as the Debian package installs it (``--auto-dir``)."""
+from ._vehicle_file import load_vehicle
 
 
 def add_cycles_parser(commands) -> argparse.ArgumentParser:
     """Add the ``cycles`` subcommand to ``commands`` (an ``add_subparsers()`` object)."""
+    from combistab.engines._auto import AUTO_DIR as DEFAULT_AUTO_DIR
+
     cycles = commands.add_parser(
         "cycles", help="AUTO-07p continuation: Hopf points, the limit-cycle branch, folds of cycles"
     )
@@ -58,8 +59,8 @@ def _shooting_lines(comparisons) -> list[str]:
 
 def run_cycles(args: argparse.Namespace) -> int:
     """The ``cycles`` handler: load the vehicle, continue, print text or JSON; returns the exit code."""
+    from combistab.engines import continuation, shooting_check
     from combistab.engines._auto import AutoNotInstalledError, find_auto
-    from combistab.engines._auto_cycles import continuation, cycles_lines, shooting_check
     from combistab.engines._shooting import ShootingError
 
     from ._cli import EXIT_INTERNAL_ERROR, EXIT_OK, _speed_range
@@ -93,3 +94,57 @@ def run_cycles(args: argparse.Namespace) -> int:
         print("\n".join(lines))
     # AUTO's failure is recorded in the output; the exit code says that something failed.
     return EXIT_INTERNAL_ERROR if result.exit_status != 0 or shooting_error else EXIT_OK
+
+
+def cycles_lines(result, *, max_rows: int = 24) -> list[str]:
+    """The continuation as text: Hopf points, a table of the branch (at most ``max_rows`` rows,
+    evenly picked, always with the first and last point), folds, how the branch ended."""
+    low, high = result.speed_range_mps
+    lines = [
+        f"{result.vehicle}: AUTO-07p continuation over V = {low:g} to {high:g} m/s "
+        f"(AUTO exit status {result.exit_status}; {result.wall_seconds:.2f} s, "
+        f"of which compiling {result.compile_seconds:.2f} s)"
+    ]
+    if not result.hopf_points:
+        lines.append("  no Hopf point on the straight line in the speed range")
+    for h in result.hopf_points:
+        change = {"lost": "loses", "gained": "regains", "unchanged": "keeps"}[h.stability]
+        lines.append(
+            f"  Hopf point at V = {h.speed_mps:.6f} m/s ({h.speed_mps * 3.6:.2f} km/h), "
+            f"omega = {h.frequency_rad_s:.5f} rad/s: the straight line {change} its stability"
+        )
+    branch = result.branch
+    if branch is not None:
+        n = len(branch.speed_mps)
+        lines.append(
+            f"  limit cycles from the Hopf point at {result.hopf_points[0].speed_mps:.6f} m/s: {n} points, "
+            f"V from {branch.speed_mps.min():.6f} to {branch.speed_mps.max():.6f} m/s"
+        )
+        header = f"    {'V m/s':>11} {'period s':>10} {'stable':>7}" + "".join(
+            f" {name + ' rad':>16}" for name in result.unit_names
+        )
+        lines.append(header)
+        rows = sorted(set(np.linspace(0, n - 1, min(n, max_rows)).round().astype(int).tolist()))
+        for k in rows:
+            amplitudes = "".join(f" {branch.amplitude_rad[name][k]:16.6f}" for name in result.unit_names)
+            lines.append(
+                f"    {branch.speed_mps[k]:11.6f} {branch.period_s[k]:10.6f} "
+                f"{'yes' if branch.stable[k] else 'no':>7}{amplitudes}"
+            )
+    if branch is not None and not result.folds:
+        lines.append("  no fold of limit cycles on the branch")
+    for f in result.folds:
+        amplitudes = ", ".join(f"{name} {a:.6f} rad" for name, a in f.amplitude_rad.items())
+        lines.append(
+            f"  fold of limit cycles (LP) at V_n = {f.speed_mps:.6f} m/s, "
+            f"period {f.period_s:.6f} s: {amplitudes}"
+        )
+    for speed in result.unlocated_folds:
+        lines.append(f"  WARNING: the branch turns near V = {speed:.6f} m/s without a fold located by AUTO")
+    for kind, speed in result.secondary:
+        name = {"PD": "period doubling", "TR": "torus (Neimark-Sacker)"}[kind]
+        lines.append(f"  {name} bifurcation ({kind}) on the branch at V = {speed:.6f} m/s")
+    lines.append(f"  branch end: {result.branch_end}")
+    if result.working_directory:
+        lines.append(f"  AUTO's files kept in {result.working_directory}")
+    return lines

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from combistab.engines import shooting_check
 from combistab.engines._auto import (
     AutoNotInstalledError,
     Solution,
@@ -22,15 +23,9 @@ from combistab.engines._auto import (
     label_type,
     parse_branch,
 )
-from combistab.engines._auto_cycles import (
-    ContinuationSettings,
-    continuation,
-    cycles_lines,
-    model_continuation,
-    shooting_check,
-)
+from combistab.engines._auto_cycles import ContinuationSettings, continuation, model_continuation
 from combistab.scenarios import InvalidInputError, bundled_vehicle, load_vehicle
-from combistab.scenarios._cli_cycles import add_cycles_parser
+from combistab.scenarios._cli_cycles import add_cycles_parser, cycles_lines
 
 
 def _auto_installed() -> bool:
