@@ -194,7 +194,7 @@ def predict_system(
     """Predictions from a :class:`TruncatedSystem` (see the module docstring)."""
     critical = critical_speed(system.linear, speed_range_mps=speed_range_mps)
     normal_form = None
-    if critical.instability == "flutter":
+    if critical.instability == "flutter" and critical.speed_mps is not None:
         cubic, quintic = system.forms(critical.speed_mps)
         normal_form = hopf_normal_form(
             system.linear(critical.speed_mps), cubic, quintic if order >= 5 else None

@@ -39,10 +39,7 @@ step, and then the location of the fold stalled (its test function no longer cha
 continuously) and the fold went unlabelled. As a safety net, every reversal of the direction of
 V between two points that AUTO did not label LP is reported (``unlocated_folds``).
 
-:func:`shooting_check` computes cycles again, independently, by shooting on the compiled native
-equations (:func:`~._shooting.periodic_orbit`: Poincare section phi_1 = 0 and Newton), seeded
-from AUTO's orbit; amplitudes there are refined by a local maximisation of the dense output (the
-4001-sample maximum of ``periodic_orbit`` is low by up to ~3e-7 relative).
+The same cycles are computed again, independently, by shooting in :mod:`._auto_shooting`.
 """
 
 from __future__ import annotations
@@ -543,6 +540,3 @@ def model_continuation(
             log=tuple(workspace.log),
         )
     return result
-
-
-# -- the second truth: shooting ------------------------------------------------------------------

@@ -120,9 +120,14 @@ def _log_bifurcation(rec, results) -> None:
     predictions = [r for r in results.of("predict") if r.status == "completed"]
     if len(predictions) > MAX_DIAGRAM_LOADINGS:  # a sweep: its stability boundary is the figure
         predictions = []
+    palette = [(230, 230, 230), (100, 160, 255), (120, 220, 120), (255, 170, 80), (220, 120, 220)]
+    colour_of = {
+        key: palette[k % len(palette)] for k, key in enumerate(dict.fromkeys(r.loading for r in predictions))
+    }
     for run in predictions:
         arrays = run.arrays()
-        for order, colour in ((3, (150, 150, 150)), (5, (230, 230, 230))):
+        tag = "" if run.loading is None else f" ({run.loading[0]} = {run.loading[1]:g})"
+        for order, colour in ((3, (150, 150, 150)), (5, colour_of[run.loading])):
             if f"order{order}_branch_speed_mps" not in arrays:
                 continue
             speeds = arrays[f"order{order}_branch_speed_mps"]
@@ -135,7 +140,7 @@ def _log_bifurcation(rec, results) -> None:
             if strips:
                 rec.log(
                     f"/bifurcation/{_loading_segment(run)}/normal_form_order{order}",
-                    rr.LineStrips2D(strips, colors=[colour], labels=[f"normal form, order {order}"]),
+                    rr.LineStrips2D(strips, colors=[colour], labels=[f"normal form, order {order}{tag}"]),
                     static=True,
                 )
     for run in [r for r in results.of("cycles") if r.status == "completed"]:

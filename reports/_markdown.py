@@ -48,7 +48,11 @@ def report_markdown(results, plots: list[str]) -> str:
                         order.removeprefix("order"),
                         _number(d["critical_speed_mps"])
                         if d["critical_speed_mps"] is not None
-                        else "stable in {:g} to {:g} m/s".format(*d["speed_range_mps"]),
+                        else (
+                            "unstable throughout {:g} to {:g} m/s"
+                            if d["unstable_at_lowest_speed"]
+                            else "stable in {:g} to {:g} m/s"
+                        ).format(*d["speed_range_mps"]),
                         _number(d["frequency_rad_s"], ".5f"),
                         _number(d["growth_slope_per_m"], ".6g"),
                         d["hopf"] or "-",
@@ -144,13 +148,21 @@ def report_markdown(results, plots: list[str]) -> str:
                         f"{point['speed_mps']:.6f}",
                         f"{auto['loading']:.7f}" if near else "-",
                         f"{auto['speed_mps']:.6f}" if near else "-",
-                        f"{auto['loading'] - point['loading']:+.2e} m" if near else "-",
+                        f"{auto['loading'] - point['loading']:+.2e}" if near else "-",
                     ]
                 )
             if not d["predicted"]:
                 rows.append([d["key"], "none in range", "-", "-", "-", "-"])
         lines += _table(
-            ["key", "predicted d_0", "V_c there [m/s]", "AUTO d_0", "AUTO V [m/s]", "AUTO - predicted"], rows
+            [
+                "key",
+                "predicted K3 = 0 at (value of the key)",
+                "V_c there [m/s]",
+                "AUTO GH at",
+                "AUTO V [m/s]",
+                "AUTO - predicted (key's units)",
+            ],
+            rows,
         )
     onsets = [r for r in results.of("onset")]
     if onsets:
@@ -183,12 +195,17 @@ def report_markdown(results, plots: list[str]) -> str:
         rows = []
         for run in fig5:
             if run.status != "completed":
-                rows.append([_loading(run), run.parameters["engine"], "-", "failed", "-", "-", "-", "-"])
+                error = run.document.get("error", "")
+                rows.append([_loading(run), run.parameters["engine"], "-", "failed", "-", "-", "-", error])
                 continue
             d = run.document
             e = d["engines"][0]
             rel = e["relative_difference"]
             outcomes = ", ".join(f"({c['label']}) {c['outcome']}" for c in e["cases"])
+            if not e["converged"]:
+                last = e["bisection_runs"][-1] if e["bisection_runs"] else None
+                why = f"; last run {last['outcome']} at {last['decided_at_s']:.0f} s" if last else ""
+                outcomes = f"NOT converged{why} (lengthen duration_s); " + (outcomes or "no cases run")
             rows.append(
                 [
                     _loading(run),

@@ -175,7 +175,7 @@ def amplitude_branches(results, path: Path) -> Path | None:
                     )
     ax.set_xlabel("forward speed V [m/s]")
     ax.set_ylabel("amplitude of phi_1 [rad]")
-    ax.set_ylim(0, min(ax.get_ylim()[1], 1.6))
+    ax.set_ylim(0, min(ax.get_ylim()[1], 1.6))  # past ~pi/2 the branches are jackknifes, not sway
     ax.set_title(f"{results.name}: limit-cycle amplitude")
     ax.grid(alpha=0.3)
     handles, labels = ax.get_legend_handles_labels()

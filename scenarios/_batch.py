@@ -74,6 +74,9 @@ def _json_default(value):
 
 def write_outcome(runs_dir: Path, spec: RunSpec, outcome: RunOutcome) -> None:
     """Store one finished run (arrays first, then the JSON that marks it done)."""
+    stale = runs_dir / f"{spec.run_id}.npz"
+    if not outcome.arrays and stale.exists():
+        stale.unlink()  # an earlier attempt's arrays do not belong to this result
     if outcome.arrays:
 
         def save_arrays(temporary: Path) -> None:

@@ -67,8 +67,16 @@ def _check(args: argparse.Namespace) -> int:
     from ._check import check_lines, run_check
     from ._vehicle_file import load_vehicle
 
+    engines = tuple(args.engines.split(","))
+    from ._scenario import engine_names
+
+    unknown = [e for e in engines if e not in engine_names()]
+    if unknown:  # before anything runs
+        raise InvalidInputError(
+            f"--engines: unknown engine {unknown[0]!r}; valid: {', '.join(engine_names())}"
+        )
     vehicle = load_vehicle(_scenario_vehicle(args.target))
-    checks = run_check(vehicle, engines=tuple(args.engines.split(",")), with_auto=not args.no_auto)
+    checks = run_check(vehicle, engines=engines, with_auto=not args.no_auto)
     print("\n".join(check_lines(vehicle, checks)))
     return EXIT_OK if all(c.passed for c in checks if c.passed is not None) else EXIT_CHECK_FAILED
 
@@ -101,7 +109,11 @@ def add_batch_parsers(commands) -> None:
     check = commands.add_parser(
         "check", help="CI gate: predicted vs AUTO vs each engine's onset speed; exit 3 on a miss"
     )
-    check.add_argument("target", metavar="VEHICLE|SCENARIO", help="vehicle file, or a scenario file")
+    check.add_argument(
+        "target",
+        metavar="VEHICLE|SCENARIO",
+        help="vehicle file, scenario file or bundled scenario name (e.g. quick)",
+    )
     check.add_argument("--engines", default="native,exudyn,mujoco", help="engines whose onset is checked")
     check.add_argument("--no-auto", action="store_true", help="skip the AUTO-07p comparison")
     check.set_defaults(run=_check)

@@ -118,19 +118,27 @@ def _simulate(spec, vehicle) -> tuple[str, dict, dict]:
         "slip_angle": result.slip_angle,
         "tyre_force": result.tyre_force,
         "drive_force": result.drive_force,
-        "predicted_envelope": _predicted_envelope(vehicle, p["speed_mps"], initial, result.t),
     }
+    envelope = _predicted_envelope(vehicle, p["speed_mps"], initial, result.t)
+    if envelope is not None:
+        arrays["predicted_envelope"] = envelope
     return result.status.value, document, arrays
 
 
 def _predicted_envelope(vehicle, speed: float, initial: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """The linear prediction of the envelope of phi_1 [rad] (n_t,), for the recording and plots."""
+    """The linear prediction of the envelope of phi_1 [rad] (n_t,), for the recording and plots.
+
+    None when the linear equations at this speed have no oscillatory mode (nothing to envelope).
+    """
     from combistab.derive import TruncatedSystem, derive, vehicle_parameter_vector
     from combistab.derive._linear_stability import critical_mode_envelope
 
     derivation = derive(vehicle, order=3)
     a = TruncatedSystem(derivation, vehicle_parameter_vector(derivation, vehicle)).linear(speed)
-    return critical_mode_envelope(a, initial, times)
+    try:
+        return critical_mode_envelope(a, initial, times)
+    except ValueError:
+        return None
 
 
 def _onset(spec, vehicle) -> tuple[str, dict, dict]:
@@ -181,6 +189,8 @@ def _cycles(spec, vehicle) -> tuple[str, dict, dict]:
             critical + offset for offset in COMPARISON_OFFSETS_MPS if low < critical + offset < high
         )
     result = continuation(vehicle, **options)
+    if result.exit_status != 0:  # a failed run: the batch retries it
+        raise RuntimeError(f"AUTO-07p exited with status {result.exit_status} (see its working directory)")
     return "completed", result.document(), {}
 
 
@@ -214,6 +224,10 @@ def _generalized_hopf(spec, vehicle) -> tuple[str, dict, dict]:
         from combistab.engines import generalized_hopf
 
         result = generalized_hopf(spec["vehicle_path"], p["key"], (values[0], values[-1]), start=p["start"])
+        if result.exit_status != 0:
+            raise RuntimeError(
+                f"AUTO-07p exited with status {result.exit_status} (see its working directory)"
+            )
         document["auto"] = result.document()
     return "completed", document, {}
 

@@ -11,7 +11,7 @@ simulate   loading value x engine x speed x disturbance                 time his
 onset      loading value x engine                                       onset speed
 fig5       loading value x engine x lambda                              threshold, 3 cases
 cycles     loading value                                                AUTO-07p branch
-generalized_hopf  the whole [vary] range (needs [vary])                 d_0 predicted, AUTO
+gen. Hopf  the whole [vary] range (table ``generalized_hopf``)            d_0 predicted, AUTO
 ========== ============================================================ =====================
 
 Every problem of a file is reported at once, as ``file: key.path: value: rule`` (the vehicle
@@ -33,8 +33,13 @@ from ._table_reader import TableReader, read_toml_file
 STUDIES = ("predict", "simulate", "onset", "fig5", "cycles", "generalized_hopf")
 """The study tables a scenario may have, in the order their runs are listed."""
 
-ENGINE_NAMES = ("native", "truncated", "truncated5", "exudyn", "mujoco")
-"""Engine names valid in a scenario (the registry's; see combistab.engines.ENGINES)."""
+
+def engine_names() -> tuple[str, ...]:
+    """Engine names valid in a scenario: the engine registry's (combistab.engines.ENGINES)."""
+    from combistab.engines._registry import ENGINES
+
+    return tuple(sorted(ENGINES))
+
 
 STATE_PREFIXES = ("phi_", "dphi_")
 STATE_NAMES_FIXED = ("v", "r")
@@ -176,9 +181,8 @@ def _number_list(reader: TableReader, name: str, *, above: float | None = None) 
             reader.report(f"{name}[{k}]", value, f"must be > {above:g}")
             return None
         if float(value) in out:
-            reader.report(
-                f"{name}[{k}]", value, f"repeats {name}[{out.index(float(value))}]; each value once"
-            )
+            first = f"{reader.key(name)}[{out.index(float(value))}]"
+            reader.report(f"{name}[{k}]", value, f"repeats {first}; each value once")
             return None
         out.append(float(value))
     return out
@@ -197,6 +201,9 @@ def _range(reader: TableReader, name: str, *, above: float | None = None) -> lis
         table.report("count", count, "must be >= 1")
         return None
     if None in (start, stop, count):
+        return None
+    if count > 1 and start == stop:
+        table.report("count", count, "must be 1 when start equals stop (the values would repeat)")
         return None
     if count == 1:
         return [start]
@@ -227,11 +234,10 @@ def _engines(reader: TableReader) -> list[str] | None:
     if not raw or not all(isinstance(e, str) for e in raw):
         reader.report("engines", raw, "must be a non-empty array of engine names")
         return None
+    valid = engine_names()
     for k, engine in enumerate(raw):
-        if engine not in ENGINE_NAMES:
-            reader.report(
-                f"engines[{k}]", engine, f"unknown engine; valid: {', '.join(sorted(ENGINE_NAMES))}"
-            )
+        if engine not in valid:
+            reader.report(f"engines[{k}]", engine, f"unknown engine; valid: {', '.join(valid)}")
             return None
     if len(set(raw)) != len(raw):
         reader.report("engines", raw, "lists an engine twice")
@@ -249,11 +255,12 @@ def _disturbances(reader: TableReader) -> list[dict[str, float]] | None:
     if not raw:
         reader.report("disturbances", raw, "must be a non-empty array of tables like { phi_1 = 0.01 }")
         return None
-    out = []
+    out, valid_list = [], True
     for k, table in enumerate(raw):
         if not isinstance(table, dict) or not table:
             reader.report(f"disturbances[{k}]", table, "must be a table like { phi_1 = 0.01 }")
-            return None
+            valid_list = False
+            continue
         for state, value in table.items():
             valid = state in STATE_NAMES_FIXED or any(
                 state.startswith(p) and state[len(p) :].isdigit() and int(state[len(p) :]) >= 1
@@ -263,12 +270,13 @@ def _disturbances(reader: TableReader) -> list[dict[str, float]] | None:
                 reader.report(
                     f"disturbances[{k}].{state}", value, "unknown state; valid: phi_i, dphi_i (i >= 1), v, r"
                 )
-                return None
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                valid_list = False
+            elif isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 reader.report(f"disturbances[{k}].{state}", value, "must be a finite number")
-                return None
-        out.append({s: float(v) for s, v in table.items()})
-    return out
+                valid_list = False
+        out.append({s: v for s, v in table.items()})
+    # Every entry is checked (each problem reported); the list is usable only if all are valid.
+    return [{s: float(v) for s, v in d.items()} for d in out] if valid_list else None
 
 
 def _read_study(name: str, reader: TableReader) -> tuple[dict[str, Any], bool]:
@@ -304,7 +312,15 @@ def _read_study(name: str, reader: TableReader) -> tuple[dict[str, Any], bool]:
             if not lam < 0:
                 reader.report(f"lambdas_mps[{k}]", lam, "must be < 0 (the stable side of V_c)")
         study["lambdas_mps"] = lambdas
-        study["duration_s"] = reader.number("duration_s", optional=True, above=0.0) or 120.0
+        study["duration_s"] = (
+            reader.number(
+                "duration_s",
+                optional=True,
+                above=20.0,
+                why="peaks in the first 5 s are ignored and a run must leave the cycle's neighbourhood",
+            )
+            or 120.0
+        )
     elif name == "generalized_hopf":
         study["start"] = reader.number("start", optional=True)
         auto = reader.boolean("auto", optional=True)
@@ -369,10 +385,45 @@ def load_scenario(path: str | Path) -> Scenario:
                 "generalized_hopf", "(table)", "needs a [vary] table: the loading key and range to search"
             )
         )
+    elif "generalized_hopf" in partial and vary_values:
+        start = partial["generalized_hopf"].get("start")
+        if len(vary_values) < 2:
+            problems.append(
+                Problem("vary", f"{len(vary_values)} value", "generalized_hopf needs two values or more")
+            )
+        elif start is not None and not min(vary_values) <= start <= max(vary_values):
+            problems.append(
+                Problem(
+                    "generalized_hopf.start",
+                    format(start, "g"),
+                    f"must lie in the [vary] range {min(vary_values):g} to {max(vary_values):g}",
+                )
+            )
     if vehicle_path is not None:
         _check_vehicle(vehicle_path, partial, problems)
-    if vehicle_path is not None and vary_key is not None and not problems:
+    vehicle_valid = vehicle_path is not None and not any(p.key == "vehicle" for p in problems)
+    if vehicle_valid and vary_key is not None:
         _check_vary(path, vehicle_path, vary_key, vary_values, problems)
+    if not problems:
+        scenario = Scenario(
+            name,
+            description,
+            path.resolve(),
+            vehicle_path,
+            vary_key,
+            vary_values,
+            studies,
+            outputs,
+            vary_label,
+            vary_offset,
+        )
+        ids = [r.run_id for r in scenario.runs()]
+        for run_id in sorted({i for i in ids if ids.count(i) > 1}):
+            problems.append(
+                Problem(
+                    "(runs)", run_id, "two runs share this identifier: values equal to 10 digits; spread them"
+                )
+            )
     if problems:
         raise InputFileError(str(path), problems)
     return Scenario(
@@ -408,7 +459,8 @@ def _check_vehicle(vehicle_path: Path, studies: dict, problems: list[Problem]) -
                     Problem(
                         f"simulate.disturbances[{k}].{state}",
                         format(disturbance[state], "g"),
-                        f"{vehicle.name} has articulation angles phi_1..phi_{n_articulations} only",
+                        f"{vehicle.name} has articulation angles "
+                        + ("phi_1 only" if n_articulations == 1 else f"phi_1..phi_{n_articulations} only"),
                     )
                 )
 

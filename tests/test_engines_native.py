@@ -224,4 +224,6 @@ def test_small_oscillation_follows_the_linear_envelope(native, vehicle):
     critical = max(np.linalg.eigvals(a), key=lambda lam: lam.real if lam.imag > 0 else -np.inf)
     factor = 1.0 / np.sqrt(1.0 + (critical.real / critical.imag) ** 2)
     np.testing.assert_allclose(phi[peaks], factor * envelope[peaks], rtol=5e-4)
+    # Between peaks |phi_1| stays under the envelope; 1e-6 relative covers the nonlinear 1e-8 and
+    # the faster modes' e^-35 with room.
     assert np.all(phi[result.t > 15.0] <= envelope[result.t > 15.0] * (1 + 1e-6))

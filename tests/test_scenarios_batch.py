@@ -182,6 +182,8 @@ def test_rerun_skips_what_is_done_and_retries_what_failed(write_toml, tmp_path, 
     second = run_batch(scenario, out, jobs=1, progress=None)
     # Done runs are skipped (not rewritten); the failed ones are retried, and now run.
     assert second.skipped == 5 and done.stat().st_mtime_ns == stamp
+    # The 0.4 rad runs, now run: the truncated engine blows up at both speeds (as in
+    # test_batch_records_diverged_runs_as_results), native completes both.
     assert second.statuses == {"completed": 7, "diverged": 2}
     done.unlink()
     third = run_batch(scenario, out, jobs=1, progress=None)
@@ -197,12 +199,12 @@ def test_disturbances_must_name_states_of_the_vehicle_and_values_are_unique(writ
     lines = caught.value.lines()
     assert any(
         line.endswith(
-            "simulate.disturbances[1].phi_2: 0.4: tractor-semitrailer has articulation angles phi_1..phi_1 only"
+            "simulate.disturbances[1].phi_2: 0.4: tractor-semitrailer has articulation angles phi_1 only"
         )
         for line in lines
     ), lines
     assert any(
-        line.endswith("simulate.speeds_mps[1]: 22.0: repeats speeds_mps[0]; each value once")
+        line.endswith("simulate.speeds_mps[1]: 22.0: repeats simulate.speeds_mps[0]; each value once")
         for line in lines
     )
 
@@ -277,13 +279,17 @@ def test_check_passes_on_the_default_vehicle_and_fails_a_wrong_tolerance(tmp_pat
     # A failing comparison is reported as such, with the verdict line naming it.
     lines = check_lines(vehicle, [*checks, Check("onset made-up", 25.0, checks[0].reference, 1e-3, False)])
     assert lines[-1] == "FAILED: onset made-up"
+    # An engine that fails is a failed check, with its error, and the others are still run.
+    failing = run_check(vehicle, engines=("bullet",), with_auto=False)
+    assert failing[0].passed is False and failing[0].note.startswith("ValueError: Invalid engine 'bullet'")
+    # On the command line an unknown engine is invalid input: exit 2 before anything runs.
     run = subprocess.run(
         [
             sys.executable,
             "-m",
             "combistab.scenarios",
             "check",
-            str(VEHICLE),
+            "quick",
             "--engines",
             "native,bullet",
             "--no-auto",
@@ -291,6 +297,99 @@ def test_check_passes_on_the_default_vehicle_and_fails_a_wrong_tolerance(tmp_pat
         capture_output=True,
         text=True,
     )
-    assert run.returncode == 3, run.stderr
-    assert "onset bullet" in run.stdout and "FAIL  (ValueError: Invalid engine 'bullet'" in run.stdout
-    assert run.stdout.splitlines()[-1] == "FAILED: onset bullet"
+    assert run.returncode == 2 and run.stdout == ""
+    assert (
+        "--engines: unknown engine 'bullet'; valid: exudyn, mujoco, native, truncated, truncated5"
+        in run.stderr
+    )
+
+
+def test_every_bad_loading_and_generalized_hopf_rules_are_reported(write_toml):
+    path = write_toml(
+        f"""
+        vehicle = "{VEHICLE}"
+        [vary]
+        key = "units[1].mass_kg"
+        values = [-5.0, 25400.0, -7.0]
+        [generalized_hopf]
+        start = 30000.0
+        """
+    )
+    with pytest.raises(InputFileError) as caught:
+        load_scenario(path)
+    lines = caught.value.lines()
+    assert sum("vary (units[1].mass_kg = -5)" in line for line in lines) >= 1
+    assert sum("vary (units[1].mass_kg = -7)" in line for line in lines) >= 1
+    assert any(
+        "generalized_hopf.start: 30000: must lie in the [vary] range -7 to 25400" in line for line in lines
+    )
+    no_vary = write_toml(f'vehicle = "{VEHICLE}"\n[generalized_hopf]\n', name="no_vary.toml")
+    with pytest.raises(InputFileError, match=r"generalized_hopf: \(table\): needs a \[vary\] table"):
+        load_scenario(no_vary)
+
+
+def test_a_code_change_reruns_the_batch(serial_batch, tmp_path, monkeypatch):
+    from combistab.scenarios import _scenario
+
+    path, _, _ = serial_batch
+    out = tmp_path / "out"
+    assert run_batch(load_scenario(path), out, jobs=1, progress=None).skipped == 0
+    assert run_batch(load_scenario(path), out, jobs=1, progress=None).skipped == 18
+    monkeypatch.setattr(_scenario, "code_digest", lambda: "another version")
+    # Results of another code version are not reused: every run is done again.
+    assert run_batch(load_scenario(path), out, jobs=1, progress=None).skipped == 0
+
+
+def test_a_speed_without_an_oscillatory_mode_keeps_its_run_and_reports_say_stable(write_toml, tmp_path):
+    from combistab.reports import build_report
+
+    path = write_toml(
+        f"""
+        vehicle = "{VEHICLE}"
+        [predict]
+        orders = [3]
+        speed_range_mps = [1.0, 10.0]
+        [simulate]
+        engines = ["native"]
+        speeds_mps = [5.0]
+        duration_s = 10.0
+        """
+    )
+    out = tmp_path / "out"
+    summary = run_batch(load_scenario(path), out, jobs=1, progress=None)
+    # At 5 m/s every eigenvalue is real (no envelope to predict), and the run is still a result.
+    assert summary.statuses == {"completed": 2}
+    assert "predicted_envelope" not in np.load(out / "runs" / "simulate__native__V=5__d0.npz").files
+    build_report(out, recording=False)
+    assert "| - | 3 | stable in 1 to 10 m/s |" in (out / "report.md").read_text()
+
+
+@pytest.mark.slow
+def test_generalized_hopf_study_matches_auto(write_toml, tmp_path):
+    from combistab.engines._auto import AutoNotInstalledError, find_auto
+
+    try:
+        find_auto()
+    except AutoNotInstalledError as error:
+        pytest.skip(str(error))
+    path = write_toml(
+        f"""
+        vehicle = "{bundled_vehicle("a_double")}"
+        [vary]
+        key = "units[3].cm_x_m"
+        values = [-6.2, -5.6]
+        [generalized_hopf]
+        start = -5.9
+        """
+    )
+    out = tmp_path / "out"
+    assert run_batch(load_scenario(path), out, jobs=1, progress=None).statuses == {"completed": 1}
+    document = json.loads((out / "runs" / "generalized_hopf.json").read_text())["document"]
+    (predicted,) = document["predicted"]
+    auto = document["auto"]["generalized_hopf"]
+    # Two computations of the same zero of K3 (the normal form's Brent root to 1e-10; AUTO's GH
+    # label on the continued Hopf curve, p(d) interpolated to 1e-15, 11 digits in its files).
+    # Measured 3.1e-6 m apart (5e-7 relative); the bound is the issue's 1e-6 relative asked of
+    # AUTO's Hopf speed, applied to d and V (d = -5.86 m: 6e-6 m; V = 25.8 m/s: 2.6e-5 m/s).
+    assert abs(auto["loading"] - predicted["loading"]) < 1e-6 * abs(predicted["loading"])
+    assert abs(auto["speed_mps"] - predicted["speed_mps"]) < 1e-6 * predicted["speed_mps"]
