@@ -77,7 +77,6 @@ from ._tyre import TyreModel, tyre_model
 
 _SIDE_NAMES = {1: "L", -1: "R"}
 _BODY, _XBODY = mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_XBODY
-_ROLLING_BACK, _NON_FINITE, _JACKKNIFE = ROLLING_BACK, NON_FINITE, JACKKNIFE
 
 
 def _site_name(vehicle, wheel) -> str:
@@ -276,7 +275,7 @@ class MujocoEngine(Engine):
                     for k, x, y, law, load, stiffness, mu in wheels:
                         longitudinal = u - r * y
                         if not longitudinal > 0.0:
-                            raise _OutOfRange(_ROLLING_BACK if longitudinal <= 0.0 else _NON_FINITE)
+                            raise _OutOfRange(ROLLING_BACK if longitudinal <= 0.0 else NON_FINITE)
                         t = (v + r * x) / longitudinal
                         s = law(t, load, stiffness, mu)
                         tan_slip[k], tyre_force[k] = t, s
@@ -298,7 +297,7 @@ class MujocoEngine(Engine):
                     constraint_row, inverse_constraint
                 )
                 if not isfinite(drive):
-                    raise _OutOfRange(_NON_FINITE)
+                    raise _OutOfRange(NON_FINITE)
                 add_to_scaled(qfrc, constraint_row, drive)
                 probe.drive_force = drive
             except (_OutOfRange, ArithmeticError, ValueError) as error:
@@ -355,7 +354,7 @@ class MujocoEngine(Engine):
         steps, recorded, speed_error, step_drift = 0, 1, 0.0, 0.0
         status, message = Status.COMPLETED, ""
         if max(map(abs, initial_state[: self._n_angles]), default=0.0) >= JACKKNIFE_RAD:
-            message = f"diverged at t = 0.0000 s: {_JACKKNIFE}"
+            message = f"diverged at t = 0.0000 s: {JACKKNIFE}"
             cost = {"steps": 0, "callback_calls": 0, "max_speed_error_mps": 0.0, "max_step_drift_mps": 0.0}
             return sample_times[:1], states[:1], Status.DIVERGED, message, cost
         with control_callback(self._control(data, probe)):
@@ -372,9 +371,9 @@ class MujocoEngine(Engine):
                     if probe.trouble is not None:
                         message = "diverged at t = {:.4f} s: {}".format(*probe.trouble)
                     elif not isfinite(sum(q) + sum(u)):
-                        message = f"diverged at t = {data.time:.4f} s: {_NON_FINITE}"
+                        message = f"diverged at t = {data.time:.4f} s: {NON_FINITE}"
                     elif max(map(abs, q[3:]), default=0.0) >= JACKKNIFE_RAD:
-                        message = f"diverged at t = {data.time:.4f} s: {_JACKKNIFE}"
+                        message = f"diverged at t = {data.time:.4f} s: {JACKKNIFE}"
                     elif perf_counter() > deadline:
                         status = Status.TIMEOUT
                         break

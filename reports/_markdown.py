@@ -115,7 +115,9 @@ def report_markdown(results, plots: list[str]) -> str:
             amplitude_rows += _amplitude_rows(results, run)
         if amplitude_rows:
             lines += [
-                "Amplitude of phi_1 [rad] of the cycle born at the Hopf point, AUTO-07p vs the normal form:",
+                "Amplitude of phi_1 [rad] at V_c + offset: the smallest cycle the normal form predicts "
+                "there vs AUTO-07p's first cycle at that speed along its branch from the Hopf point "
+                "(past a fold of AUTO's branch the two need not be the same cycle):",
                 "",
             ]
             lines += _table(

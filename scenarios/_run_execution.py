@@ -67,7 +67,7 @@ def _predict(spec, vehicle) -> tuple[str, dict, dict]:
             arrays[f"order{order}_branch_speed_mps"] = speeds
             arrays[f"order{order}_branch_amplitude_rad"] = branch
             # Exact values at fixed offsets from V_c (for tables; the samples above are for plots):
-            # the cycle born at the Hopf point, unstable when subcritical, stable when supercritical.
+            # the smallest predicted cycle (near V_c, the one born at the Hopf point).
             at_offsets = np.full((len(COMPARISON_OFFSETS_MPS), len(names)), np.nan)
             for k, offset in enumerate(COMPARISON_OFFSETS_MPS):
                 branches = prediction.amplitudes(critical + offset)
