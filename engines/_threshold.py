@@ -6,10 +6,11 @@ direction e in state space (by default the critical eigenvector, scaled so that 
 component is 1 at the phase of maximum phi_1), the threshold is the amplitude a* where runs
 from y0 = a e change from decaying to growing. It is found by bisection on a:
 
-1. A run from a e *grows* if it diverges (jackknife) or a later peak of |phi_1| exceeds
-   ``grow_factor`` a; it *decays* if a later peak falls below ``decay_factor`` a; otherwise
-   (it lingers near the cycle for the whole run, or timed out) it is *undecided* and the
-   bisection stops, reporting the bracket it reached.
+1. A run from a e *grows* if it diverges (jackknife, a wheel rolling backwards) or its last
+   peak of |phi_1| exceeds ``grow_factor`` a; it *decays* if its last peak is below
+   ``decay_factor`` a; otherwise (it lingers near the cycle for the whole run, or timed out) it
+   is *undecided* and the bisection stops, reporting the bracket it reached. The decision time
+   is when the peaks last crossed that level.
 2. Peaks in the first ``settle_s`` seconds are ignored: the start is not on the cycle's
    stable manifold's normal direction, and the first swing can overshoot either way.
 
@@ -68,11 +69,18 @@ def classify(
         return UNDECIDED, float(result.t[-1]) if len(result.t) else 0.0
     t, y = result.t, np.abs(result.state(state))
     peaks = np.flatnonzero((y[1:-1] > y[:-2]) & (y[1:-1] >= y[2:])) + 1
-    for k in peaks[t[peaks] > settle_s]:
-        if y[k] > grow_factor * amplitude:
-            return GROWS, float(t[k])
-        if y[k] < decay_factor * amplitude:
-            return DECAYS, float(t[k])
+    peaks = peaks[t[peaks] > settle_s]
+    if not len(peaks):
+        return UNDECIDED, float(t[-1])
+    # Judged by where the run ends up, not by its first swings: at large amplitude the start (the
+    # linear mode shape) is far from the cycle's, and phi_1 may first shrink and then grow.
+    last = y[peaks[-1]]
+    if last < decay_factor * amplitude:
+        above = np.flatnonzero(y[peaks] >= decay_factor * amplitude)
+        return DECAYS, float(t[peaks[above[-1] + 1]] if len(above) else t[peaks[0]])
+    if last > grow_factor * amplitude:
+        below = np.flatnonzero(y[peaks] <= grow_factor * amplitude)
+        return GROWS, float(t[peaks[below[-1] + 1]] if len(below) else t[peaks[0]])
     return UNDECIDED, float(t[-1])
 
 
@@ -119,15 +127,20 @@ def disturbance_threshold(
     *,
     duration_s: float = 120.0,
     rtol: float = 2e-3,
-    max_runs: int = 24,
+    max_runs: int = 30,
     max_amplitude_rad: float = 1.2,
+    step_factor: float = 1.25,
 ) -> Threshold:
     """Bisect the start amplitude a of y0 = a ``direction`` between decay and growth.
 
-    ``guess_rad`` (e.g. the predicted unstable-cycle amplitude) seeds the bracket
-    [guess / 2, 2 guess], widened by factors of 2 (up to ``max_amplitude_rad``) until its ends
-    decay and grow. Stops when the bracket is narrower than ``rtol`` relative, on an undecided
-    run, or after ``max_runs`` runs.
+    ``guess_rad`` (e.g. the predicted unstable-cycle amplitude) seeds the search: a start at
+    guess / 2 must decay (halved until it does), then the amplitude rises by factors of
+    ``step_factor`` (up to ``max_amplitude_rad``) until a start grows, so the bracket holds the
+    *smallest* growing amplitude: far above the cycle the basin of the straight line can have
+    further islands along the ray (a start at 0.43 rad decays at V_c - 3 m/s on the default
+    vehicle while 0.22 rad grows), and a wide first bracket would bisect onto one of them.
+    Stops when the bracket is narrower than ``rtol`` relative, on an undecided run, or after
+    ``max_runs`` runs.
     """
     direction = np.asarray(direction, dtype=float)
     runs: list[ThresholdRun] = []
@@ -141,15 +154,16 @@ def disturbance_threshold(
     def finish(low: float, high: float, converged: bool) -> Threshold:
         return Threshold(engine.name, speed_mps, low, high, converged, runs)
 
-    low, high = 0.5 * guess_rad, min(2.0 * guess_rad, max_amplitude_rad)
+    low = 0.5 * guess_rad
     while (verdict := outcome(low)) != DECAYS:
         if verdict == UNDECIDED or len(runs) >= max_runs:
             return finish(float("nan"), low if verdict == GROWS else float("nan"), False)
-        low, high = 0.5 * low, low
+        low = 0.5 * low
+    high = min(step_factor * low, max_amplitude_rad)
     while (verdict := outcome(high)) != GROWS:
         if verdict == UNDECIDED or high >= max_amplitude_rad or len(runs) >= max_runs:
             return finish(high if verdict == DECAYS else low, float("nan"), False)
-        low, high = high, min(2.0 * high, max_amplitude_rad)
+        low, high = high, min(step_factor * high, max_amplitude_rad)
     while (high - low) > rtol * 0.5 * (high + low):
         if len(runs) >= max_runs:
             return finish(low, high, False)
