@@ -81,6 +81,18 @@ class RunResult:
     cost: dict = field(default_factory=dict)
     wall_seconds: float = 0.0
 
+    def summary(self) -> dict:
+        """The run's JSON-ready summary (no arrays): engine, speed, status, message, cost, states."""
+        return {
+            "engine": self.engine,
+            "speed_mps": self.speed_mps,
+            "status": self.status.value,
+            "message": self.message,
+            "wall_seconds": self.wall_seconds,
+            "cost": self.cost,
+            "states": list(self.states),
+        }
+
     def state(self, name: str) -> np.ndarray:
         """One state's time history, by name (e.g. 'phi_1')."""
         try:

@@ -255,20 +255,16 @@ def _simulate(args: argparse.Namespace) -> int:
         if name.startswith("phi_")
     }
     if args.json:
-        document = {
-            "vehicle": vehicle.name,
-            "engine": result.engine,
-            "speed_mps": result.speed_mps,
-            "status": result.status.value,
-            "message": result.message,
-            "wall_seconds": result.wall_seconds,
-            "cost": result.cost,
-            "states": list(result.states),
-            "t": result.t.tolist(),
-            "x": result.x.tolist(),
-            "max_articulation_rad": peaks,
-            "written": [str(p) for p in written],
-        }
+        document = (
+            {"vehicle": vehicle.name}
+            | result.summary()
+            | {
+                "t": result.t.tolist(),
+                "x": result.x.tolist(),
+                "max_articulation_rad": peaks,
+                "written": [str(p) for p in written],
+            }
+        )
         print(json.dumps(document))
     else:
         print(

@@ -98,14 +98,7 @@ def _simulate(spec, vehicle) -> tuple[str, dict, dict]:
             )
         initial[engine.state_names.index(state)] = value
     result = engine.run(p["speed_mps"], initial, p["duration_s"], budget_s=p["budget_s"])
-    document = {
-        "engine": result.engine,
-        "speed_mps": result.speed_mps,
-        "status": result.status.value,
-        "message": result.message,
-        "wall_seconds": result.wall_seconds,
-        "cost": result.cost,
-        "states": list(result.states),
+    document = result.summary() | {
         "tyres": engine.vehicle_tyres(),
         "max_abs": {
             name: float(np.max(np.abs(result.state(name)))) if len(result.t) else None

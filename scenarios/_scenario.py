@@ -404,29 +404,7 @@ def load_scenario(path: str | Path) -> Scenario:
     vehicle_valid = vehicle_path is not None and not any(p.key == "vehicle" for p in problems)
     if vehicle_valid and vary_key is not None:
         _check_vary(path, vehicle_path, vary_key, vary_values, problems)
-    if not problems:
-        scenario = Scenario(
-            name,
-            description,
-            path.resolve(),
-            vehicle_path,
-            vary_key,
-            vary_values,
-            studies,
-            outputs,
-            vary_label,
-            vary_offset,
-        )
-        ids = [r.run_id for r in scenario.runs()]
-        for run_id in sorted({i for i in ids if ids.count(i) > 1}):
-            problems.append(
-                Problem(
-                    "(runs)", run_id, "two runs share this identifier: values equal to 10 digits; spread them"
-                )
-            )
-    if problems:
-        raise InputFileError(str(path), problems)
-    return Scenario(
+    scenario = Scenario(
         name,
         description,
         path.resolve(),
@@ -438,6 +416,17 @@ def load_scenario(path: str | Path) -> Scenario:
         vary_label,
         vary_offset,
     )
+    if not problems:
+        ids = [r.run_id for r in scenario.runs()]
+        for run_id in sorted({i for i in ids if ids.count(i) > 1}):
+            problems.append(
+                Problem(
+                    "(runs)", run_id, "two runs share this identifier: values equal to 10 digits; spread them"
+                )
+            )
+    if problems:
+        raise InputFileError(str(path), problems)
+    return scenario
 
 
 def _check_vehicle(vehicle_path: Path, studies: dict, problems: list[Problem]) -> None:
