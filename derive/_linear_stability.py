@@ -121,21 +121,3 @@ def critical_speed(
         eigenvalues=values,
         unstable_at_lowest_speed=unstable_at_low,
     )
-
-
-def critical_mode_envelope(a: np.ndarray, y0: np.ndarray, times: np.ndarray, *, index: int = 0) -> np.ndarray:
-    """Envelope of state ``index`` carried by the least-damped oscillatory mode of y' = A y.
-
-    The linear solution from ``y0`` is sum_k c_k exp(lambda_k t) v_k with c = V^-1 y0; the
-    complex pair lambda, conj(lambda) of largest real part contributes
-    2 |c_k v_k[index]| exp(Re(lambda) t), its envelope. a : (n, n); y0 : (n,); times [s] :
-    (n_t,); returns (n_t,) in the units of the state. For a small disturbance, once the faster
-    modes have decayed, the simulated oscillation follows it.
-    """
-    values, vectors = np.linalg.eig(a)
-    oscillatory = np.flatnonzero(values.imag > 1e-9 * np.max(np.abs(values)))
-    if len(oscillatory) == 0:
-        raise ValueError("the linear equations have no oscillatory mode")
-    k = oscillatory[np.argmax(values.real[oscillatory])]
-    c = np.linalg.solve(vectors, np.asarray(y0, dtype=complex))
-    return 2.0 * abs(c[k] * vectors[index, k]) * np.exp(values[k].real * np.asarray(times))

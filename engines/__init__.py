@@ -21,6 +21,9 @@ from ._auto_generalized_hopf import GeneralizedHopfResult as GeneralizedHopfResu
 from ._auto_generalized_hopf import generalized_hopf as generalized_hopf
 from ._auto_shooting import ShootingComparison as ShootingComparison
 from ._auto_shooting import shooting_check as shooting_check
+from ._critical_mode import critical_direction as critical_direction
+from ._critical_mode import critical_mode as critical_mode
+from ._critical_mode import critical_mode_envelope as critical_mode_envelope
 from ._engine import Engine as Engine
 from ._engine import RunResult as RunResult
 from ._engine import Status as Status
@@ -38,8 +41,6 @@ from ._shooting import periodic_orbit as periodic_orbit
 from ._threshold import Threshold as Threshold
 from ._threshold import ThresholdRun as ThresholdRun
 from ._threshold import classify as classify
-from ._threshold import critical_direction as critical_direction
-from ._threshold import critical_mode as critical_mode
 from ._threshold import disturbance_threshold as disturbance_threshold
 from ._tyre import TYRE_MODELS as TYRE_MODELS
 from ._tyre import TyreModel as TyreModel
@@ -76,6 +77,7 @@ __all__ = [
     "classify",
     "critical_direction",
     "critical_mode",
+    "critical_mode_envelope",
     "disturbance_threshold",
     "growth_rate",
     "make_engine",

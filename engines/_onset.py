@@ -60,6 +60,17 @@ class Onset:
     uncertainty_mps: float
     samples: list[tuple[float, float]] = field(default_factory=list)
 
+    def document(self, predicted_speed_mps: float) -> dict:
+        """The JSON document of ``combistab onset`` against the predicted V_c [m/s]."""
+        return {
+            "engine": self.engine,
+            "onset_speed_mps": self.onset_speed_mps,
+            "uncertainty_mps": self.uncertainty_mps,
+            "predicted_speed_mps": predicted_speed_mps,
+            "relative_difference": (self.onset_speed_mps - predicted_speed_mps) / predicted_speed_mps,
+            "sigma_samples": [{"speed_mps": v, "sigma_per_s": s} for v, s in self.samples],
+        }
+
 
 def onset_speed(
     engine: Engine,

@@ -29,29 +29,6 @@ from ._engine import Engine, RunResult, Status
 GROWS, DECAYS, UNDECIDED, NOT_RUN = "grows", "decays", "undecided", "not run"
 
 
-def critical_mode(linear: np.ndarray, phi_index: int = 0) -> tuple[complex, np.ndarray]:
-    """(eigenvalue, eigenvector) of the least-damped oscillatory mode of ``linear`` (n, n).
-
-    The eigenvalue is the one with positive imaginary part (omega > 0); the eigenvector, shape
-    (n,) complex, is scaled so that its ``phi_index`` component is 1: the mode is
-    y(t) = a Re(vector exp(i omega t)), with phi_1 = a cos(omega t).
-    """
-    values, vectors = np.linalg.eig(linear)
-    oscillatory = np.flatnonzero(values.imag > 1e-9 * np.max(np.abs(values)))
-    if len(oscillatory) == 0:
-        raise ValueError("the linear equations have no oscillatory mode")
-    k = oscillatory[np.argmax(values.real[oscillatory])]
-    return complex(values[k]), vectors[:, k] / vectors[phi_index, k]
-
-
-def critical_direction(linear: np.ndarray, phi_index: int = 0) -> np.ndarray:
-    """The state of the critical mode (:func:`critical_mode`) where phi_1 peaks, per unit phi_1.
-
-    Real part of the scaled eigenvector, shape (n,).
-    """
-    return np.real(critical_mode(linear, phi_index)[1])
-
-
 def classify(
     result: RunResult,
     amplitude: float,

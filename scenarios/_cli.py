@@ -313,15 +313,7 @@ def _onset(args: argparse.Namespace) -> int:
             f"{args.file}: no critical speed predicted in {prediction.critical.speed_range_mps} m/s"
         )
     onset = onset_speed(_engine(args.engine, vehicle), predicted)
-    document = {
-        "vehicle": vehicle.name,
-        "engine": onset.engine,
-        "onset_speed_mps": onset.onset_speed_mps,
-        "uncertainty_mps": onset.uncertainty_mps,
-        "predicted_speed_mps": predicted,
-        "relative_difference": (onset.onset_speed_mps - predicted) / predicted,
-        "sigma_samples": [{"speed_mps": v, "sigma_per_s": s} for v, s in onset.samples],
-    }
+    document = {"vehicle": vehicle.name} | onset.document(predicted)
     if args.json:
         print(json.dumps(document, indent=2))
     else:

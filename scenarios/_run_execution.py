@@ -124,7 +124,7 @@ def _predicted_envelope(vehicle, speed: float, initial: np.ndarray, times: np.nd
     None when the linear equations at this speed have no oscillatory mode (nothing to envelope).
     """
     from combistab.derive import TruncatedSystem, derive, vehicle_parameter_vector
-    from combistab.derive._linear_stability import critical_mode_envelope
+    from combistab.engines import critical_mode_envelope
 
     derivation = derive(vehicle, order=3)
     a = TruncatedSystem(derivation, vehicle_parameter_vector(derivation, vehicle)).linear(speed)
@@ -142,14 +142,7 @@ def _onset(spec, vehicle) -> tuple[str, dict, dict]:
     if predicted is None:
         raise ValueError("no critical speed is predicted, so there is no onset to look for")
     onset = onset_speed(make_engine(spec["parameters"]["engine"], vehicle), predicted)
-    document = {
-        "engine": onset.engine,
-        "onset_speed_mps": onset.onset_speed_mps,
-        "uncertainty_mps": onset.uncertainty_mps,
-        "predicted_speed_mps": predicted,
-        "relative_difference": (onset.onset_speed_mps - predicted) / predicted,
-        "sigma_samples": [{"speed_mps": v, "sigma_per_s": s} for v, s in onset.samples],
-    }
+    document = onset.document(predicted)
     return "completed", document, {}
 
 

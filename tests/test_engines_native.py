@@ -203,7 +203,7 @@ def test_truncation_error_scales_with_the_first_dropped_order(native, vehicle):
 
 
 def test_small_oscillation_follows_the_linear_envelope(native, vehicle):
-    from combistab.derive._linear_stability import critical_mode_envelope
+    from combistab.engines import critical_mode_envelope
 
     # Truth: the linear solution's critical mode, E(t) cos(omega t + theta) with
     # E = 2 |c_k v_k[0]| exp(sigma t). Its peaks lie where tan(omega t + theta) = sigma / omega,
