@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from importlib.metadata import PackageNotFoundError, version
 
 from ._bundled import bundled_vehicles
-from ._cli_batch import EXIT_INTERNAL_ERROR, EXIT_INVALID_INPUT, EXIT_OK, add_batch_parsers
+from ._cli_batch import EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, EXIT_INVALID_INPUT, EXIT_OK, add_batch_parsers
 from ._cli_cycles import add_cycles_parser
 from ._loads_report import loads_document, loads_table
 from ._problems import InputFileError, InvalidInputError
@@ -462,6 +462,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InvalidInputError as error:
         print(error, file=sys.stderr)
         return EXIT_INVALID_INPUT
+    except KeyboardInterrupt:  # an interrupt is not a failure: nothing more is stored, exit 130
+        print("combistab: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except Exception:  # noqa: BLE001 - the CLI's last line of defence: report, exit 1
         print("combistab: internal error (please report it with the traceback below)", file=sys.stderr)
         traceback.print_exc()

@@ -9,6 +9,8 @@ from pathlib import Path
 from ._problems import InvalidInputError
 
 EXIT_OK, EXIT_INTERNAL_ERROR, EXIT_INVALID_INPUT, EXIT_CHECK_FAILED = 0, 1, 2, 3
+EXIT_INTERRUPTED = 130
+"""Ctrl-C (SIGINT): 128 + the signal number, as shells report it."""
 
 
 def _scenario_path(text: str) -> Path:

@@ -26,6 +26,15 @@ COMPARISON_OFFSETS_MPS = (-4.0, -3.0, -2.0, -1.0, -0.5, -0.25, 0.25, 0.5, 1.0, 2
 EIGENVALUE_SAMPLES = 120
 
 
+NOT_APPLICABLE = "not_applicable"
+"""The status of a run whose study cannot apply to its loading (e.g. onset without a V_c): a
+result with its reason, kept on resume (a retry would fail the same way)."""
+
+
+class NotApplicable(Exception):
+    """Raised by an executor when its study cannot apply to this loading; the message says why."""
+
+
 @dataclass
 class RunOutcome:
     """What one run produced: ``status``, a JSON ``document``, time-history ``arrays``, wall [s]."""
@@ -234,6 +243,8 @@ def execute_run(spec: dict[str, Any]) -> RunOutcome:
     try:
         vehicle = _vehicle(spec)
         status, document, arrays = EXECUTORS[spec["study"]](spec, vehicle)
+    except NotApplicable as reason:
+        status, document, arrays = NOT_APPLICABLE, {"reason": str(reason)}, {}
     except Exception as error:  # noqa: BLE001 - recorded as a failed run; the batch goes on
         status, arrays = "failed", {}
         document = {"error": f"{type(error).__name__}: {error}", "traceback": traceback.format_exc()}
