@@ -1,7 +1,10 @@
 """Linear stability of the straight-line motion over the forward speed V: the critical speed.
 
-sigma(V) = max Re lambda(A(V)) (the spectral abscissa) is sampled on a grid over the speed range;
-the first sign change from stable (< 0) to unstable brackets the critical speed V_c, which
+sigma(V) = max Re lambda(A(V)) (the spectral abscissa) is sampled on a grid over the speed range
+(at least ``samples`` points, and never coarser than :data:`MAX_GRID_STEP_MPS`, so that a wide
+range is sampled as finely as the default one: a stable window or an unstable one narrower than
+a grid step could be stepped over); the first sign change from stable (< 0) to unstable
+brackets the critical speed V_c, which
 Brent's method then finds to ``xtol`` (default 1e-10 m/s). The eigenvalue that crosses tells the
 kind of instability: a complex pair (flutter, a Hopf point, frequency omega = |Im lambda|) or a
 real eigenvalue (divergence, e.g. jackknifing). The growth slope d sigma / dV at V_c is the
@@ -21,6 +24,37 @@ Linear = Callable[[float], np.ndarray]
 """V [m/s] -> A(V), shape (n, n)."""
 
 DEFAULT_SPEED_RANGE_MPS = (1.0, 60.0)
+
+MAX_GRID_STEP_MPS = 0.25
+"""The coarsest spacing [m/s] of the grid on which sigma(V) is sampled: that of the default 240
+samples over the default range (0.247 m/s). Crossings closer together than this may be missed."""
+
+MAX_SPEED_SAMPLES = 400_000
+"""Ranges needing more grid points than this (wider than 100 km/s) are refused, not sampled
+coarsely: 40 us per sample on a 6-state model, so 16 s at this limit."""
+
+
+def check_speed_range(speed_range_mps) -> tuple[float, float]:
+    """(low, high) [m/s] as floats; ValueError unless finite, 0 < low < high, and sampled in at
+    most :data:`MAX_SPEED_SAMPLES` points of :data:`MAX_GRID_STEP_MPS`."""
+    low, high = (float(v) for v in speed_range_mps)
+    if not (np.isfinite(low) and np.isfinite(high)):
+        raise ValueError(f"speed range must be finite, got {low!r} to {high!r} m/s")
+    if not 0 < low < high:
+        raise ValueError(f"speed range must satisfy 0 < low < high, got {low!r} to {high!r} m/s")
+    if (high - low) / MAX_GRID_STEP_MPS + 1 > MAX_SPEED_SAMPLES:
+        raise ValueError(
+            f"speed range {low:g} to {high:g} m/s is too wide: at most "
+            f"{(MAX_SPEED_SAMPLES - 1) * MAX_GRID_STEP_MPS:g} m/s is sampled every {MAX_GRID_STEP_MPS:g} m/s"
+        )
+    return low, high
+
+
+def speed_grid(speed_range_mps, *, samples: int) -> np.ndarray:
+    """At least ``samples`` equally spaced speeds [m/s] over the range, at most
+    :data:`MAX_GRID_STEP_MPS` apart (the range checked by :func:`check_speed_range`)."""
+    low, high = check_speed_range(speed_range_mps)
+    return np.linspace(low, high, max(samples, int(np.ceil((high - low) / MAX_GRID_STEP_MPS)) + 1))
 
 
 def spectral_abscissa(linear: Linear, speed: float) -> float:
@@ -75,10 +109,9 @@ def critical_speed(
     xtol: float = 1e-10,
 ) -> CriticalSpeed:
     """The first loss of stability of A(V) in ``speed_range_mps`` (see the module docstring)."""
-    low, high = speed_range_mps
-    if not 0 < low < high:
-        raise ValueError(f"speed range must satisfy 0 < low < high, got {speed_range_mps}")
-    speeds = np.linspace(low, high, samples)
+    low, high = check_speed_range(speed_range_mps)
+    speeds = speed_grid((low, high), samples=samples)
+    samples = len(speeds)
     sigma = np.array([spectral_abscissa(linear, v) for v in speeds])
     unstable_at_low = bool(sigma[0] >= 0)
     start = int(np.argmax(sigma < 0)) if unstable_at_low else 0

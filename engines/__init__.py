@@ -35,8 +35,13 @@ from ._registry import CROSS_CHECK_ENGINES as CROSS_CHECK_ENGINES
 from ._registry import ENGINES as ENGINES
 from ._registry import make_engine as make_engine
 from ._schallamach_turner import SchallamachTurner as SchallamachTurner
+from ._search import Deadline as Deadline
+from ._search import EngineRunFailed as EngineRunFailed
+from ._search import SearchFailed as SearchFailed
+from ._search import SearchTimeout as SearchTimeout
 from ._shooting import PeriodicOrbit as PeriodicOrbit
 from ._shooting import ShootingError as ShootingError
+from ._shooting import articulation_bounds as articulation_bounds
 from ._shooting import periodic_orbit as periodic_orbit
 from ._threshold import Threshold as Threshold
 from ._threshold import ThresholdRun as ThresholdRun
@@ -45,6 +50,10 @@ from ._threshold import disturbance_threshold as disturbance_threshold
 from ._tyre import TYRE_MODELS as TYRE_MODELS
 from ._tyre import TyreModel as TyreModel
 from ._tyre import tyre_model as tyre_model
+from ._validity import ARTICULATION_LIMIT_RAD as ARTICULATION_LIMIT_RAD
+from ._validity import ModelLimits as ModelLimits
+from ._validity import Validity as Validity
+from ._validity import amplitude_validity as amplitude_validity
 
 __all__ = [
     "AutoError",
@@ -70,7 +79,15 @@ __all__ = [
     "Status",
     "TYRE_MODELS",
     "TyreModel",
+    "ARTICULATION_LIMIT_RAD",
+    "ModelLimits",
+    "Validity",
+    "amplitude_validity",
     "PeriodicOrbit",
+    "Deadline",
+    "EngineRunFailed",
+    "SearchFailed",
+    "SearchTimeout",
     "ShootingError",
     "Threshold",
     "ThresholdRun",
@@ -82,6 +99,7 @@ __all__ = [
     "growth_rate",
     "make_engine",
     "onset_speed",
+    "articulation_bounds",
     "periodic_orbit",
     "tyre_model",
 ]

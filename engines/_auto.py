@@ -18,9 +18,13 @@ status: a :class:`AutoWorkspace` is a private temporary folder holding
   ``d.NAME`` (diagnostics, fort.9); a run restarts from ``s.OTHER`` with ``s='OTHER'``.
 
 The executable runs with ``OMP_NUM_THREADS=1`` (AUTO is built with OpenMP; the problems here are
-far too small to gain from threads on a shared machine). A workspace is removed when its
-``with`` block ends, unless a run failed (then its path is in the error message) or
-``keep=True``.
+far too small to gain from threads on a shared machine), its stdout and stderr go to files in the
+workspace, and it is watched: when its files together pass ``output_limit_bytes`` (default
+:data:`OUTPUT_LIMIT_BYTES`; AUTO writes its ``d.`` file without limit) or it runs past
+``timeout_s``, it is killed and the run's ``exit_status`` is -9 with the reason in ``reason``.
+A workspace is always removed when its ``with`` block ends, on success, on a failure and on an
+interrupt (KeyboardInterrupt: the AUTO process is killed first), unless ``keep=True``; a model
+that fails to compile removes its folder as well (the compiler's message is in the error).
 
 Jacobian (``jacobian=``): ``"central"`` (the default) gives AUTO the derivatives (JAC=1) by
 fourth-order central differences in the model file, step h = 5e-4 (1 + |x|): truncation
@@ -58,6 +62,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+OUTPUT_LIMIT_BYTES = 100 * 2**20
+"""The cap on one AUTO run's output [bytes] (its ``b.``, ``s.``, ``d.``, ``fort.*``, stdout and
+stderr files): the tractor-semitrailer's cycle branch (366 orbits, NPR=1) writes 6.7 MB, its
+straight line 0.2 MB."""
+
+WATCH_INTERVAL_S = 0.05
+"""How often [s] a running AUTO process is checked against its output cap and timeout (AUTO has
+written up to 40 MB/s, so the cap is overshot by at most ~2 MB)."""
 
 AUTO_DIR = Path("/usr/lib/auto-07p")
 """Where the Debian package ``auto-07p`` installs AUTO (its ``lib/`` objects, ``cmds/``)."""
@@ -554,6 +567,8 @@ class AutoRun:
     points: list[BranchPoint] = field(repr=False)
     solutions: list[Solution] = field(repr=False)
     diagnostics: str = field(repr=False)
+    reason: str = ""
+    """Why the run was killed (output cap, timeout), else empty."""
 
     def solution(self, label: int) -> Solution:
         """The solution with the given label."""
@@ -570,7 +585,8 @@ class AutoRun:
 class AutoWorkspace:
     """A private working folder with one compiled AUTO model; ``run()`` it any number of times.
 
-    Use as a context manager; the folder is removed at the end unless a run failed or ``keep``.
+    Use as a context manager; the folder is removed at the end (also after a failure or an
+    interrupt) unless ``keep``.
     """
 
     def __init__(
@@ -586,28 +602,34 @@ class AutoWorkspace:
         auto_dir: str | Path = AUTO_DIR,
         keep: bool = False,
         timeout_s: float = 300.0,
+        output_limit_bytes: int = OUTPUT_LIMIT_BYTES,
     ):
         self.installation = find_auto(auto_dir)
         self.n_states = int(n_states)
         self.jacobian = jacobian
         self.keep = keep
         self.timeout_s = timeout_s
+        self.output_limit_bytes = int(output_limit_bytes)
         self.failed = False
         self.directory = Path(tempfile.mkdtemp(prefix="combistab-auto-"))
         self.log: list[str] = []
-        (self.directory / "model.c").write_text(rhs_source)
-        source = auto_model_source(
-            self.n_states,
-            parameters,
-            start_speed=start_speed,
-            start_loading=start_loading,
-            jacobian=jacobian,
-            monitored=monitored,
-        )
-        (self.directory / "combistab.c").write_text(source)
-        start = time.perf_counter()
-        self._compile()
-        self.compile_seconds = time.perf_counter() - start
+        try:
+            (self.directory / "model.c").write_text(rhs_source)
+            source = auto_model_source(
+                self.n_states,
+                parameters,
+                start_speed=start_speed,
+                start_loading=start_loading,
+                jacobian=jacobian,
+                monitored=monitored,
+            )
+            (self.directory / "combistab.c").write_text(source)
+            start = time.perf_counter()
+            self._compile()
+            self.compile_seconds = time.perf_counter() - start
+        except BaseException:  # a failure or an interrupt while building: no folder left behind
+            self.close()
+            raise
 
     def __enter__(self) -> AutoWorkspace:
         return self
@@ -616,19 +638,64 @@ class AutoWorkspace:
         self.close(failed=exc_info[0] is not None)
 
     def close(self, *, failed: bool = False) -> None:
-        """Remove the folder, unless something failed or ``keep`` was asked for."""
-        if not (self.keep or self.failed or failed) and self.directory.exists():
-            shutil.rmtree(self.directory)
+        """Remove the folder unless ``keep`` was asked for (``failed`` is accepted and ignored:
+        a failed run's folder goes too, its reason is in the result or the error)."""
+        if not self.keep and self.directory.exists():
+            shutil.rmtree(self.directory, ignore_errors=True)
 
     def _command(self, command: list[str]) -> None:
         self.log.append(" ".join(command))
         completed = subprocess.run(command, cwd=self.directory, capture_output=True, text=True)
         if completed.returncode != 0:
             self.failed = True
+            where = f"in {self.directory}" if self.keep else "(its folder removed; keep=True keeps it)"
             raise AutoError(
-                f"{' '.join(command)} failed (exit {completed.returncode}) in {self.directory}:\n"
+                f"{' '.join(command)} failed (exit {completed.returncode}) {where}:\n"
                 f"{completed.stderr.strip()[-2000:]}"
             )
+
+    def _output_bytes(self, name: str) -> int:
+        """The size [bytes] of what run ``name`` wrote so far (not the model or the executable)."""
+        return sum(
+            entry.stat().st_size
+            for entry in os.scandir(self.directory)
+            if entry.is_file() and (entry.name.endswith(f".{name}") or entry.name.startswith("fort."))
+        )
+
+    def _execute(self, name: str, environment: dict) -> tuple[int, str]:
+        """Run the executable, stdout/stderr to files; kill it at the output cap or the timeout.
+
+        Returns (exit status, reason it was killed or ""). On any exception (KeyboardInterrupt
+        included) the process is killed and waited for before the exception propagates.
+        """
+        with (
+            open(self.directory / f"stdout.{name}", "wb") as stdout,
+            open(self.directory / f"stderr.{name}", "wb") as stderr,
+        ):
+            process = subprocess.Popen(
+                ["./combistab.exe"], cwd=self.directory, stdout=stdout, stderr=stderr, env=environment
+            )
+            start = time.perf_counter()
+            reason = ""
+            try:
+                while process.poll() is None:
+                    if time.perf_counter() - start > self.timeout_s:
+                        reason = f"AUTO ran past its timeout of {self.timeout_s:g} s and was killed"
+                    elif self._output_bytes(name) > self.output_limit_bytes:
+                        reason = (
+                            f"AUTO's output passed the limit of {self.output_limit_bytes} bytes "
+                            "and it was killed"
+                        )
+                    if reason:
+                        process.kill()
+                        process.wait()
+                        return -9, reason
+                    time.sleep(WATCH_INTERVAL_S)
+            finally:
+                if process.poll() is None:
+                    process.kill()
+                    process.wait()
+            return process.returncode, reason
 
     def _compile(self) -> None:
         i = self.installation
@@ -666,36 +733,28 @@ class AutoWorkspace:
         (self.directory / f"c.{name}").write_text(constants_text(full))  # kept for the log
         environment = dict(os.environ, OMP_NUM_THREADS="1")
         start = time.perf_counter()
-        try:
-            completed = subprocess.run(
-                ["./combistab.exe"],
-                cwd=self.directory,
-                capture_output=True,
-                text=True,
-                env=environment,
-                timeout=self.timeout_s,
-            )
-            status, stdout, stderr = completed.returncode, completed.stdout, completed.stderr
-        except subprocess.TimeoutExpired as error:
-            status, stdout, stderr = -9, str(error.stdout or ""), f"timed out after {self.timeout_s} s"
+        status, reason = self._execute(name, environment)
         seconds = time.perf_counter() - start
-        self.log.append(f"run {name}: exit {status}, {seconds:.3f} s")
+        self.log.append(f"run {name}: exit {status}, {seconds:.3f} s" + (f" ({reason})" if reason else ""))
 
         def read(prefix: str) -> str:
             path = self.directory / f"{prefix}.{name}"
-            return path.read_text() if path.exists() else ""
+            return path.read_text(errors="replace") if path.exists() else ""
 
         branch_text, solution_text = read("b"), read("s")
         if status != 0 or not branch_text:
             self.failed = True
+        if reason:  # a killed run's last lines may be cut off mid-block: parse nothing from it
+            branch_text = solution_text = ""
         return AutoRun(
             name=name,
             constants=full,
             exit_status=status,
             seconds=seconds,
-            stdout=stdout,
-            stderr=stderr,
+            stdout=read("stdout")[-100_000:],
+            stderr=(read("stderr")[-100_000:] + ("\n" + reason if reason else "")).strip(),
             points=parse_branch(branch_text),
             solutions=parse_solutions(solution_text),
-            diagnostics=read("d"),
+            diagnostics="" if reason else read("d"),
+            reason=reason,
         )

@@ -25,8 +25,11 @@ the asymmetric branch (seen on the tractor-semitrailer at 16.15 m/s). Period dou
 bifurcations found on the way are reported (``secondary``).
 
 Constants chosen here (:class:`ContinuationSettings`): step sizes scale with the problem. On the
-straight line the arclength is |dV|: DSMAX = (B - A) / 200 (Hopf points closer than that may be
-missed), DS = DSMAX / 5. On the cycle branch the arclength mixes dV [m/s] with the L2 norm of
+straight line the arclength is |dV|: DSMAX = (B - A) / 200, but at most
+:data:`MAX_EQUILIBRIUM_STEP_MPS` (Hopf points closer than that may be missed; with 100 m/s steps
+over 1 to 20000 m/s AUTO reported no Hopf point at all), DS = DSMAX / 5, NMX = 10 (B - A) / DSMAX,
+and no diagnostics (IID = 0: the d. file grew by 0.9 kB per step). On the cycle branch the
+arclength mixes dV [m/s] with the L2 norm of
 the change of the orbit (all states, unscaled): DSMAX = 0.002 V_c (0.05 m/s for V_c = 24 m/s;
 five times larger put a fold of the twin trailer 1.3e-4 m/s off), DS = DSMAX / 100,
 DSMIN = 1e-7 DSMAX. Newton tolerances EPSL = EPSU = 1e-10; EPSS = 1e-7 for locating special
@@ -39,22 +42,55 @@ step, and then the location of the fold stalled (its test function no longer cha
 continuously) and the fold went unlabelled. As a safety net, every reversal of the direction of
 V between two points that AUTO did not label LP is reported (``unlocated_folds``).
 
+Every cycle carries validity flags (:mod:`._validity`): its amplitude against the 30-degree
+articulation limit, and, for a vehicle (:func:`continuation`), the largest tyre slip ratio
+K |tan alpha| and drive force over its mesh states from the same equations
+(:func:`vehicle_orbit_validity`). AUTO's branch runs on to ``max_amplitude_rad`` (pi/2), far
+past the limit: the flags say where it stops describing the vehicle.
+
 The same cycles are computed again, independently, by shooting in :mod:`._auto_shooting`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ._auto import AUTO_DIR, JACOBIANS, MONITOR_PAR, AutoRun, AutoWorkspace, Solution, find_auto
+from ._auto import (
+    AUTO_DIR,
+    JACOBIANS,
+    MONITOR_PAR,
+    OUTPUT_LIMIT_BYTES,
+    AutoRun,
+    AutoWorkspace,
+    Solution,
+    find_auto,
+)
 from ._engine import JACKKNIFE_RAD
+from ._validity import (
+    ARTICULATION_LIMIT_RAD,
+    ModelLimits,
+    Validity,
+    amplitude_validity,
+    combined_validity,
+    run_validity,
+)
+
+OrbitValidity = Callable[[float, np.ndarray, slice], Validity]
+"""(V [m/s], an orbit's mesh states (n_mesh, n_states), the mesh rows where the costly drive force
+is evaluated) -> its :class:`~._validity.Validity`; see :func:`vehicle_orbit_validity`."""
+
+MAX_EQUILIBRIUM_STEP_MPS = 0.3
+"""The largest step DSMAX [m/s] along the straight line: (60 - 1) / 200 = 0.295 m/s of the default
+range, kept for wider ranges (a wide range costs steps, never resolution)."""
 
 MIN_FOLD_AMPLITUDE_RAD = 1e-3
 """Folds (LP) and turns of V at amplitudes all below this are noise, dropped: next to the Hopf
@@ -120,6 +156,13 @@ class Cycle:
     amplitude_rad: dict[str, float]
     section_state: np.ndarray = field(repr=False)
     label: int = 0
+    validity: Validity | None = field(default=None, repr=False)
+    """Its flags (:mod:`._validity`): articulation from ``amplitude_rad``; slip and drive force
+    from the orbit's mesh states when the continuation had a vehicle, else None (not checked)."""
+
+    def __post_init__(self):
+        if self.validity is None:
+            object.__setattr__(self, "validity", amplitude_validity(self.amplitude_rad.values()))
 
     def summary(self) -> dict[str, Any]:
         return {
@@ -127,6 +170,7 @@ class Cycle:
             "period_s": self.period_s,
             "stable": self.stable,
             "amplitude_rad": dict(self.amplitude_rad),
+            "validity": self.validity.document(),
         }
 
 
@@ -144,6 +188,8 @@ class CycleBranch:
     stable: np.ndarray
     amplitude_rad: dict[str, np.ndarray]
     section_state: np.ndarray = field(repr=False)
+    point_validity: tuple[Validity, ...] = field(default=(), repr=False)
+    """The flags of each point (:attr:`Cycle.validity`), or () when not computed."""
 
     def __post_init__(self):
         for array in (
@@ -166,14 +212,41 @@ class CycleBranch:
             bool(self.stable[k]),
             {name: float(a[k]) for name, a in self.amplitude_rad.items()},
             self.section_state[k],
+            validity=self.point_validity[k] if self.point_validity else None,
         )
 
+    @property
+    def within_range(self) -> np.ndarray:
+        """(n,) bool: point k raises no validity flag (articulation only without point flags)."""
+        if not self.point_validity:
+            return self.articulation_ok
+        return np.array([v.within_range for v in self.point_validity], dtype=bool)
+
+    @property
+    def articulation_ok(self) -> np.ndarray:
+        """(n,) bool: every amplitude of point k within :data:`~._validity.ARTICULATION_LIMIT_RAD`."""
+        amplitudes = np.array(list(self.amplitude_rad.values()))
+        return np.all(amplitudes <= ARTICULATION_LIMIT_RAD, axis=0)
+
+    @property
+    def validity(self) -> Validity:
+        """The whole branch's flags: the largest amplitude, slip ratio and drive force on it."""
+        if self.point_validity:
+            return combined_validity(self.point_validity)
+        return amplitude_validity(float(np.max(a)) for a in self.amplitude_rad.values())
+
     def document(self) -> dict[str, Any]:
+        flags = self.point_validity
         return {
             "speed_mps": self.speed_mps.tolist(),
             "period_s": self.period_s.tolist(),
             "stable": self.stable.tolist(),
             "amplitude_rad": {name: a.tolist() for name, a in self.amplitude_rad.items()},
+            "articulation_ok": self.articulation_ok.tolist(),
+            "slip_saturated": [v.slip_saturated for v in flags] if flags else None,
+            "drive_force_ok": [v.drive_force_ok for v in flags] if flags else None,
+            "within_range": self.within_range.tolist(),
+            "validity": self.validity.document(),
         }
 
 
@@ -192,8 +265,9 @@ class RunSummary:
 class ContinuationResult:
     """The continuation of one vehicle (see the module docstring).
 
-    ``exit_status`` is AUTO's: the first non-zero exit status of its runs, else 0.
-    ``working_directory`` is set when the folder was kept (``keep_directory`` or a failure).
+    ``exit_status`` is AUTO's: the first non-zero exit status of its runs, else 0 (-9: killed at
+    its output cap or timeout, the reason in ``branch_end``). ``working_directory`` is set when the
+    folder was kept (``keep_directory``); otherwise it is removed, also after a failure.
     """
 
     vehicle: str
@@ -218,6 +292,29 @@ class ContinuationResult:
     def hopf_speeds_mps(self) -> list[float]:
         return [h.speed_mps for h in self.hopf_points]
 
+    def validity(self) -> dict[str, Any]:
+        """The branch's and the folds' flags (:mod:`._validity`): the whole branch's maxima, and
+        how many points (stable ones, folds) are past the articulation limit or outside the
+        model's range by any flag. Slip and drive force are None (not checked) for a
+        continuation of a bare right-hand side (:func:`model_continuation` without
+        ``orbit_validity``)."""
+        branch = self.branch
+        empty = np.zeros(0, dtype=bool)
+        beyond = empty if branch is None else ~branch.articulation_ok
+        outside = empty if branch is None else ~branch.within_range
+        stable = empty if branch is None else branch.stable
+        overall = (amplitude_validity([]) if branch is None else branch.validity).document()
+        checked = branch is not None and bool(branch.point_validity)
+        return overall | {
+            "points_beyond_limit": int(beyond.sum()),
+            "stable_points_beyond_limit": int((beyond & stable).sum()),
+            "points_outside_range": int(outside.sum()),
+            "stable_points_outside_range": int((outside & stable).sum()),
+            "folds_beyond_limit": sum(f.validity.articulation_ok is False for f in self.folds),
+            "folds_outside_range": sum(not f.validity.within_range for f in self.folds),
+            "not_checked": None if checked else "slip and drive force (no vehicle to compute them for)",
+        }
+
     def document(self) -> dict[str, Any]:
         """The JSON document of ``combistab cycles`` (the CLI contract)."""
         return {
@@ -234,6 +331,7 @@ class ContinuationResult:
             "secondary_bifurcations": [{"type": t, "speed_mps": v} for t, v in self.secondary],
             "unlocated_folds_mps": list(self.unlocated_folds),
             "branch_end": self.branch_end,
+            "validity": self.validity(),
             "auto_exit_status": self.exit_status,
             "auto_runs": [
                 {"name": r.name, "exit_status": r.exit_status, "seconds": r.seconds, "points": r.points}
@@ -249,6 +347,7 @@ class ContinuationResult:
 def _equilibrium_constants(speed_range: tuple[float, float], s: ContinuationSettings) -> dict[str, Any]:
     low, high = speed_range
     span = high - low
+    step = min(span / s.equilibrium_steps, MAX_EQUILIBRIUM_STEP_MPS)
     return {
         "IPS": 1,
         "ICP": [1],
@@ -256,16 +355,17 @@ def _equilibrium_constants(speed_range: tuple[float, float], s: ContinuationSett
         "ISP": 1,
         "ISW": 1,
         "MXBF": 0,
-        "NMX": 10 * s.equilibrium_steps,
+        "NMX": 10 * math.ceil(span / step),
         "NPR": 0,
-        "DS": span / (5 * s.equilibrium_steps),
+        "DS": step / 5,
         "DSMIN": 1e-9 * span,
-        "DSMAX": span / s.equilibrium_steps,
+        "DSMAX": step,
         "EPSL": s.newton_tolerance,
         "EPSU": s.newton_tolerance,
         "EPSS": s.special_point_tolerance,
         "ITMX": 20,
         "ITNW": 7,
+        "IID": 0,  # no diagnostics: the d. file grew by 0.9 kB per step, 58 MB over 1 to 20000 m/s
         "RL0": low,
         "RL1": high,
     }
@@ -361,13 +461,42 @@ def _floquet_stability(run: AutoRun, orbits: list[Solution], hopf: HopfPoint, n_
     return flags
 
 
-def _cycle(solution: Solution, names: tuple[str, ...], stable: bool) -> Cycle:
+def _cycle(
+    solution: Solution, names: tuple[str, ...], stable: bool, orbit_validity: OrbitValidity | None
+) -> Cycle:
     amplitudes = {name: solution.max_abs(i) for i, name in enumerate(names)}
     try:
         state = solution.upward_crossing(0) if amplitudes[names[0]] > 0 else np.zeros(solution.n_user)
     except ValueError:
         state = np.full(solution.n_user, np.nan)
-    return Cycle(solution.par(1), solution.par(11), stable, amplitudes, state, solution.label)
+    validity = None
+    if orbit_validity is not None:
+        ends = slice(None, None, max(solution.ncol, 1))  # the mesh intervals' ends
+        flags = orbit_validity(solution.par(1), solution.u[:, : solution.n_user], ends)
+        # The articulation from the exact maximum of the collocation polynomial, not the mesh.
+        largest = max(amplitudes.values())
+        validity = dataclasses.replace(
+            flags, max_articulation_rad=largest, articulation_ok=largest <= flags.articulation_limit_rad
+        )
+    return Cycle(solution.par(1), solution.par(11), stable, amplitudes, state, solution.label, validity)
+
+
+def vehicle_orbit_validity(derivation, parameters: np.ndarray, limits: ModelLimits) -> OrbitValidity:
+    """The flags of AUTO's orbits from the same full equations AUTO continues (the derivation's
+    tyre outputs and drive force at the orbit's mesh states): slip at every stored mesh value,
+    the drive force (a linear solve per state, ~40 us) at the ends of the mesh intervals only,
+    so that a 366-orbit branch costs ~0.6 s. Maxima over mesh values miss the true maxima by
+    O(mesh width^2), far inside the margins of these limits."""
+    full = derivation.full
+    n_articulations = len(derivation.states) // 2 - 1
+
+    def flags(speed: float, states: np.ndarray, ends: slice) -> Validity:
+        tan_slip, _ = full.tyre_outputs(states.T, speed, parameters)
+        drive = np.array([full.drive_force(y, speed, parameters) for y in states[ends]])
+        slip = np.arctan(np.asarray(tan_slip, dtype=float)).T
+        return run_validity(limits, states, slip, drive, n_articulations=n_articulations)
+
+    return flags
 
 
 def _unlocated_folds(orbits: list[Solution], cycles: list[Cycle]) -> tuple[float, ...]:
@@ -386,6 +515,8 @@ def _unlocated_folds(orbits: list[Solution], cycles: list[Cycle]) -> tuple[float
 
 
 def _branch_end(run: AutoRun, speed_range: tuple[float, float], s: ContinuationSettings) -> str:
+    if run.reason:
+        return f"the cycle run failed: {run.reason}"
     if not run.solutions:
         return "no solutions written"
     last = run.solutions[-1]
@@ -409,13 +540,16 @@ def continuation(
     derivation=None,
     auto_dir: str | Path = AUTO_DIR,
     keep_directory: bool = False,
+    output_limit_bytes: int = OUTPUT_LIMIT_BYTES,
 ) -> ContinuationResult:
     """Hopf points, the cycle branch and its folds for a :class:`~combistab.scenarios.Vehicle`.
 
     ``derivation`` (any order) provides the generated C; by default it is derived or loaded from
     the cache at order 3. Raises :class:`~._auto.AutoNotInstalledError` without AUTO-07p (before
     deriving anything) and :class:`~._auto.AutoError` if its model does not compile; AUTO's own
-    failures are reported in the result (``exit_status``, ``branch_end``).
+    failures are reported in the result (``exit_status``, ``branch_end``). Each AUTO run is killed
+    when its files pass ``output_limit_bytes`` (:mod:`._auto`); the working folder is removed
+    at the end, also after a failure or an interrupt, unless ``keep_directory``.
     """
     from combistab.derive import derive, vehicle_parameter_vector
 
@@ -423,10 +557,11 @@ def continuation(
     find_auto(auto_dir)
     if derivation is None:
         derivation = derive(vehicle, order=3)
+    parameters = vehicle_parameter_vector(derivation, vehicle)
     return model_continuation(
         (derivation.directory / "model.c").read_text(),
         len(derivation.states),
-        vehicle_parameter_vector(derivation, vehicle),
+        parameters,
         name=vehicle.name,
         unit_names=tuple(unit.name for unit in vehicle.units[1:]),
         speed_range_mps=speed_range_mps,
@@ -434,6 +569,8 @@ def continuation(
         settings=settings,
         auto_dir=auto_dir,
         keep_directory=keep_directory,
+        output_limit_bytes=output_limit_bytes,
+        orbit_validity=vehicle_orbit_validity(derivation, parameters, ModelLimits.of(vehicle)),
         started=start,
     )
 
@@ -450,20 +587,24 @@ def model_continuation(
     settings: ContinuationSettings | None = None,
     auto_dir: str | Path = AUTO_DIR,
     keep_directory: bool = False,
+    output_limit_bytes: int = OUTPUT_LIMIT_BYTES,
+    orbit_validity: OrbitValidity | None = None,
     started: float | None = None,
 ) -> ContinuationResult:
     """:func:`continuation` of any C right-hand side ``combistab_rhs(y, V, p, ydot)``.
 
     rhs_source : C source defining it and COMBISTAB_N_STATES / COMBISTAB_N_PARAMETERS;
     parameters : p, shape (n_parameters,); unit_names : names of y[0], y[1], ... whose
-    amplitudes are reported (the articulation angles of a vehicle). ``started`` is the
-    ``time.perf_counter()`` the wall time counts from (default: now).
+    amplitudes are reported (the articulation angles of a vehicle). ``orbit_validity`` gives each
+    orbit its slip and drive-force flags (:func:`vehicle_orbit_validity`; without it only the
+    articulation is checked). ``started`` is the ``time.perf_counter()`` the wall time counts from
+    (default: now).
     """
     start = time.perf_counter() if started is None else started
     settings = settings or ContinuationSettings()
     low, high = (float(v) for v in speed_range_mps)
-    if not 0 < low < high:
-        raise ValueError(f"speed_range_mps must satisfy 0 < low < high, got {speed_range_mps!r}")
+    if not (math.isfinite(low) and math.isfinite(high) and 0 < low < high):
+        raise ValueError(f"speed_range_mps must be finite with 0 < low < high, got {speed_range_mps!r}")
     names = tuple(unit_names)
     if not 1 <= len(names) <= n_states:
         raise ValueError(f"need 1 to {n_states} unit names, got {names!r}")
@@ -476,13 +617,16 @@ def model_continuation(
         monitored=len(names),
         auto_dir=auto_dir,
         keep=keep_directory,
+        output_limit_bytes=output_limit_bytes,
     )
     with workspace:
         runs = [workspace.run("equilibrium", _equilibrium_constants((low, high), settings))]
         hopf = _hopf_points(runs[0], (low, high))
         branch, folds, labelled, secondary, unlocated = None, (), (), (), ()
         if runs[0].exit_status != 0:
-            end = f"the equilibrium run failed (exit status {runs[0].exit_status})"
+            end = f"the equilibrium run failed (exit status {runs[0].exit_status})" + (
+                f": {runs[0].reason}" if runs[0].reason else ""
+            )
         elif not hopf:
             end = "no Hopf point in the speed range"
         else:
@@ -494,7 +638,7 @@ def model_continuation(
             runs.append(cycles)
             orbits = [s for s in cycles.solutions if s.ntst > 0]
             stable = _floquet_stability(cycles, orbits, first, n_states)
-            points = [_cycle(s, names, flag) for s, flag in zip(orbits, stable, strict=True)]
+            points = [_cycle(s, names, flag, orbit_validity) for s, flag in zip(orbits, stable, strict=True)]
             if points:
                 branch = CycleBranch(
                     speed_mps=np.array([c.speed_mps for c in points]),
@@ -502,6 +646,7 @@ def model_continuation(
                     stable=np.array([c.stable for c in points], dtype=bool),
                     amplitude_rad={n: np.array([c.amplitude_rad[n] for c in points]) for n in names},
                     section_state=np.array([c.section_state for c in points]),
+                    point_validity=tuple(c.validity for c in points) if orbit_validity else (),
                 )
             folds = tuple(
                 c
@@ -517,7 +662,7 @@ def model_continuation(
             unlocated = _unlocated_folds(orbits, points)
             end = _branch_end(cycles, (low, high), settings)
         statuses = [r.exit_status for r in runs if r.exit_status != 0]
-        kept = workspace.keep or workspace.failed
+        kept = workspace.keep
         result = ContinuationResult(
             vehicle=name,
             unit_names=names,

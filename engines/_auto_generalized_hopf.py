@@ -260,7 +260,7 @@ def generalized_hopf(
             if not unique or abs(d - unique[-1][0]) > 1e-9 * span:
                 unique.append((d, v))
         statuses = [r.exit_status for r in runs if r.exit_status != 0]
-        kept = workspace.keep or workspace.failed
+        kept = workspace.keep
         result = GeneralizedHopfResult(
             vehicle=base.name,
             key=key,

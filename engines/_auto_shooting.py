@@ -2,7 +2,9 @@
 
 :func:`shooting_check` finds, by a Poincare map and Newton's method on the compiled full
 equations (``engines/_shooting.py``), the periodic orbit through each of a few of AUTO's cycles,
-and compares their amplitudes and periods.
+and compares their amplitudes and periods. Each search is bounded (articulation angles within
+90 degrees, 30 Newton steps, ``budget_s`` of wall clock per cycle) and ends with a
+:class:`~._shooting.ShootingError` "no cycle found near ..." otherwise.
 """
 
 from __future__ import annotations
@@ -86,16 +88,17 @@ def branch_samples(result: ContinuationResult, count: int = 3) -> tuple[Cycle, .
 
 
 def shooting_check(
-    result: ContinuationResult, vehicle, *, cycles=None, derivation=None
+    result: ContinuationResult, vehicle, *, cycles=None, derivation=None, budget_s: float = 120.0
 ) -> tuple[ShootingComparison, ...]:
     """Shooting (Poincare map on phi_1 = 0 + Newton) at the speeds of ``cycles``.
 
     ``cycles`` defaults to ``result.labelled`` if there are any, else three branch points
-    (:func:`branch_samples`). Raises :class:`~._shooting.ShootingError` if Newton fails.
+    (:func:`branch_samples`); ``budget_s`` [s] bounds each cycle's search. Raises
+    :class:`~._shooting.ShootingError` ("no cycle found near ...") if a search fails.
     """
     from combistab.derive import CompiledRHS, derive, vehicle_parameter_vector
 
-    from ._shooting import periodic_orbit
+    from ._shooting import ShootingError, articulation_bounds, periodic_orbit
 
     if cycles is None:
         cycles = result.labelled or branch_samples(result)
@@ -106,7 +109,21 @@ def shooting_check(
     comparisons = []
     for cycle in cycles:
         rhs = compiled.bound(cycle.speed_mps, parameters)
-        orbit = periodic_orbit(rhs, cycle.section_state, cycle.period_s)
+        states = tuple(derivation.states)
+        try:
+            orbit = periodic_orbit(
+                rhs,
+                cycle.section_state,
+                cycle.period_s,
+                bounds=articulation_bounds(len(states), sum(s.startswith("phi_") for s in states)),
+                budget_s=budget_s,
+                names=states,
+            )
+        except ShootingError as error:
+            raise ShootingError(
+                f"no cycle found near AUTO's cycle at V = {cycle.speed_mps:.6g} m/s "
+                f"(period {cycle.period_s:.6g} s): {error}"
+            ) from None
         amplitudes = refined_amplitudes(rhs, orbit.state, orbit.period, range(len(result.unit_names)))
         comparisons.append(
             ShootingComparison(

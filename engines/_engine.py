@@ -18,9 +18,14 @@ Contract for implementers (a subclass of :class:`Engine`):
    the shared tyre plug-in), so that no engine borrows another's equations. It is called right
    after ``_run_impl`` with that run's states, so an engine may use what it recorded during
    the run (exudyn reads its constraint multiplier that way).
+5. An engine does not judge whether its result is inside the model's range: :meth:`Engine.run`
+   derives the validity flags (:mod:`._validity`: articulation past 30 degrees, a tyre past
+   saturation, a drive force the towing unit's wheels cannot transmit) once, for every engine,
+   from the states of ``_run_impl`` and the outputs of ``_outputs`` (maxima over the run; slip
+   and drive force are not checked, None, when the run has no outputs).
 
-:meth:`Engine.run` checks the arguments, calls ``_run_impl`` and returns a frozen
-:class:`RunResult`.
+:meth:`Engine.run` checks the arguments, calls ``_run_impl`` and ``_outputs`` and returns a
+frozen :class:`RunResult` with its :class:`~._validity.Validity`.
 """
 
 from __future__ import annotations
@@ -30,6 +35,8 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from ._validity import ModelLimits, Validity, run_validity
 
 JACKKNIFE_RAD = np.pi / 2
 """Articulation angle [rad] past which a run counts as a jackknife (diverged)."""
@@ -65,7 +72,8 @@ class RunResult:
     t : (n_t,) [s]; x : (n_t, n_states) in the common state order [rad, m/s, rad/s];
     slip_angle : (n_t, n_tyres) [rad]; tyre_force : (n_t, n_tyres) lateral forces [N];
     drive_force : (n_t,) [N]; status, message; cost : counters of the engine's work;
-    wall_seconds : time the run took.
+    wall_seconds : time the run took; validity : the flags of :mod:`._validity` (None for a
+    result not made by :meth:`Engine.run`, e.g. one read back from a file).
     """
 
     engine: str
@@ -80,9 +88,11 @@ class RunResult:
     message: str
     cost: dict = field(default_factory=dict)
     wall_seconds: float = 0.0
+    validity: Validity | None = None
 
     def summary(self) -> dict:
-        """The run's JSON-ready summary (no arrays): engine, speed, status, message, cost, states."""
+        """The run's JSON-ready summary (no arrays): engine, speed, status, message, cost, states,
+        validity (its flags' document, or None)."""
         return {
             "engine": self.engine,
             "speed_mps": self.speed_mps,
@@ -91,6 +101,7 @@ class RunResult:
             "wall_seconds": self.wall_seconds,
             "cost": self.cost,
             "states": list(self.states),
+            "validity": None if self.validity is None else self.validity.document(),
         }
 
     def state(self, name: str) -> np.ndarray:
@@ -124,6 +135,15 @@ class Engine:
     def __init__(self, vehicle):
         self.vehicle = vehicle
         self.state_names = state_names(len(vehicle.units))
+
+    @property
+    def limits(self) -> ModelLimits | None:
+        """The vehicle's validity limits (:mod:`._validity`), computed once; None without a vehicle
+        (a test engine of a bare ODE: its runs then carry no flags)."""
+        if "_limits" not in self.__dict__:
+            vehicle = getattr(self, "vehicle", None)
+            self._limits = None if vehicle is None else ModelLimits.of(vehicle)
+        return self._limits
 
     def run(
         self,
@@ -176,6 +196,11 @@ class Engine:
             message=message or STATUS_MESSAGES[status],
             cost=dict(cost),
             wall_seconds=wall,
+            validity=None
+            if self.limits is None
+            else run_validity(
+                self.limits, arrays[1], arrays[2], arrays[4], n_articulations=len(self.vehicle.units) - 1
+            ),
         )
 
     def _run_impl(self, speed, initial_state, duration, sample_times, budget_s):

@@ -37,6 +37,11 @@ initial values. The choices:
    angles (|phi_i| < JACKKNIFE_RAD), every wheel's u_x (> 0), finiteness and the wall clock, and
    stops the run (returns False) with the reason and the time; a Newton failure is a divergence if
    the state where it stopped fails the same checks, else ``Status.FAILED``.
+7. Interrupts. Exudyn turns an exception raised in a user function (a Ctrl-C arrives as
+   ``KeyboardInterrupt`` inside one) into a solver failure. While a run is in progress (in the
+   main thread) the engine's own SIGINT handler only records the interrupt, the post-step check
+   then stops the run, and after Exudyn returns the previous handler is restored and the
+   interrupt re-raised (:func:`_interrupt_guard`): an interrupted run is never a result.
 
 Pitfalls of Exudyn 1.13.6 found while building it:
 
@@ -59,7 +64,10 @@ Pitfalls of Exudyn 1.13.6 found while building it:
 
 from __future__ import annotations
 
+import contextlib
 import math
+import signal
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -115,6 +123,36 @@ class _RunControl:
     budget_s: float = math.inf
     stop_status: Status | None = None
     stop_message: str = ""
+    interrupted: bool = False
+
+
+@contextlib.contextmanager
+def _interrupt_guard(control: _RunControl):
+    """Record a SIGINT in ``control.interrupted`` instead of raising it inside Exudyn.
+
+    Installed only in the main thread (the only one Python delivers signals to) and only if
+    SIGINT is handled from Python and not ignored; the previous handler is restored on exit, and
+    an interrupt received meanwhile is handed to it (the default handler raises
+    ``KeyboardInterrupt``).
+    """
+    control.interrupted = False
+    previous = signal.getsignal(signal.SIGINT)
+    if threading.current_thread() is not threading.main_thread() or previous in (signal.SIG_IGN, None):
+        yield
+        return
+
+    def record(signum, frame):
+        control.interrupted = True
+
+    signal.signal(signal.SIGINT, record)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if control.interrupted:
+        if callable(previous):
+            previous(signal.SIGINT, None)
+        raise KeyboardInterrupt
 
 
 @dataclass
@@ -598,7 +636,8 @@ class ExudynEngine(Engine):
                     return self._stop(Status.DIVERGED, t, what if isfinite(slowest) else "")
             if clock() > control.deadline:
                 return self._stop(Status.TIMEOUT, t, "")
-            return True
+            # Stops the run; _interrupt_guard re-raises the interrupt once Exudyn has returned.
+            return not control.interrupted
 
         return post_step
 
@@ -655,14 +694,20 @@ class ExudynEngine(Engine):
         solver = exu.MainSolverImplicitSecondOrder()
         failure = ""
         try:
-            mbs.Assemble()
-            succeeded = solver.SolveSystem(mbs, self._settings(float(sample_times[-1]), n_steps, sample_step))
-            if not succeeded and control.stop_status is None:
-                failure = solver.GetErrorString() or "the Exudyn solver did not succeed"
+            with _interrupt_guard(control):
+                mbs.Assemble()
+                settings = self._settings(float(sample_times[-1]), n_steps, sample_step)
+                succeeded = solver.SolveSystem(mbs, settings)
+                if not succeeded and control.stop_status is None and not control.interrupted:
+                    failure = solver.GetErrorString() or "the Exudyn solver did not succeed"
         except exu.ExudynError as error:
             failure = str(error).strip()
         finally:
             mbs.SetPostStepUserFunction(0)
+        if control.interrupted or "KeyboardInterrupt" in failure:
+            # Raised in a user function before the guard was installed, or by a handler of the
+            # caller's: an interrupt all the same, never a solver failure.
+            raise KeyboardInterrupt
         if failure:
             # A Newton failure inside a step (e.g. a wheel's u_x passing zero) is a divergence if
             # the state where the solver stopped fails the post-step checks.

@@ -1,12 +1,23 @@
 """Simulated onset speed: the forward speed where small disturbances stop decaying.
 
-The growth rate sigma(V) of a small disturbance comes from the time history of the first
-articulation angle: its peaks (local maxima of |phi_1|, refined by a parabola through the three
-samples around each) after the first transient (the first ``discard_s`` seconds) are fitted by
-least squares, log|peak| = log a + sigma t. The onset speed is the root of sigma(V), bracketed
-around a starting guess (the predicted V_c) and refined by secant steps (the Illinois variant of
-regula falsi, so the bracket shrinks from both sides); its uncertainty is the fit's standard
-error of sigma divided by d sigma / dV, plus the final bracket width.
+The growth rate sigma(V) of a small disturbance (a kick of ``disturbance`` on one rate state,
+by default the first that exists: dphi_1, or r on a single unit) comes from its time history
+after the first transient (the first ``discard_s`` seconds), by one of two methods that suit the
+critical mode:
+
+- ``oscillation`` (a flutter, a Hopf point): the peaks of |phi_1| (local maxima, refined by a
+  parabola through the three samples around each) are fitted by least squares,
+  log|peak| = log a + sigma t; it needs at least 4 peaks (a slow flutter needs a longer run);
+- ``divergence`` (a real eigenvalue crossing zero: no oscillation to take peaks of): the log of
+  the state's norm |y(t)| over every sample, log|y| = log a + sigma t (late in the run the
+  slowest mode is all that is left).
+
+The onset speed is the root of sigma(V), bracketed around a starting guess (the predicted V_c)
+and refined by secant steps (the Illinois variant of regula falsi, so the bracket shrinks from
+both sides); its uncertainty is the fit's standard error of sigma divided by d sigma / dV, plus
+the final bracket width. The search is bounded (``max_runs``, a wall-clock ``budget_s``) and
+ends with :class:`~._search.SearchTimeout`, :class:`~._search.EngineRunFailed` or
+:class:`~._search.SearchFailed` (with what to change) instead of a traceback or a hang.
 """
 
 from __future__ import annotations
@@ -16,6 +27,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._engine import Engine, RunResult, Status
+from ._search import Deadline, EngineRunFailed, SearchFailed, SearchTimeout
+
+METHODS = ("oscillation", "divergence")
+"""The growth-rate fits (module docstring)."""
 
 
 @dataclass(frozen=True)
@@ -25,6 +40,35 @@ class GrowthRate:
     sigma_per_s: float
     standard_error_per_s: float
     peaks: int
+
+
+def _line_fit(times: np.ndarray, logs: np.ndarray) -> tuple[float, float]:
+    """(slope, its standard error) of the least-squares line through (times, logs)."""
+    design = np.column_stack([np.ones_like(times), times])
+    coefficients, residuals, _, _ = np.linalg.lstsq(design, logs, rcond=None)
+    dof = max(1, len(times) - 2)
+    variance = (residuals[0] / dof if len(residuals) else 0.0) * np.linalg.inv(design.T @ design)[1, 1]
+    return float(coefficients[1]), float(np.sqrt(max(variance, 0.0)))
+
+
+def divergence_rate(result: RunResult, *, discard_s: float = 10.0) -> GrowthRate:
+    """Growth rate of a non-oscillating (real) mode: log|y(t)| fitted after ``discard_s`` [s].
+
+    ``peaks`` counts the samples fitted. Raises ValueError (saying what to change) if the run
+    did not complete or leaves fewer than 10 samples after ``discard_s``.
+    """
+    if result.status is not Status.COMPLETED:
+        raise ValueError(
+            f"a growth rate needs a completed run, this one ended {result.status.value}: {result.message}"
+        )
+    norm = np.linalg.norm(result.x, axis=1)
+    keep = (result.t > discard_s) & (norm > 0)
+    if keep.sum() < 10:
+        raise ValueError(
+            f"only {int(keep.sum())} samples after {discard_s:g} s in a {result.t[-1]:g} s run: run longer"
+        )
+    sigma, error = _line_fit(result.t[keep], np.log(norm[keep]))
+    return GrowthRate(sigma, error, int(keep.sum()))
 
 
 def growth_rate(result: RunResult, *, state: str = "phi_1", discard_s: float = 10.0) -> GrowthRate:
@@ -37,33 +81,53 @@ def growth_rate(result: RunResult, *, state: str = "phi_1", discard_s: float = 1
     inner = np.flatnonzero((y[1:-1] > y[:-2]) & (y[1:-1] >= y[2:])) + 1
     inner = inner[t[inner] > discard_s]
     if len(inner) < 4:
-        raise ValueError(f"only {len(inner)} peaks after {discard_s} s: run longer or disturb more")
+        raise ValueError(
+            f"only {len(inner)} peaks of |{state}| after {discard_s:g} s in a {t[-1]:g} s run at "
+            f"V = {result.speed_mps:g} m/s (4 needed): run longer or disturb more"
+        )
     # Parabola through (k-1, k, k+1): vertex offset and height.
     y0, y1, y2 = y[inner - 1], y[inner], y[inner + 1]
     denominator = y0 - 2 * y1 + y2
     offset = np.where(denominator != 0, 0.5 * (y0 - y2) / np.where(denominator != 0, denominator, 1.0), 0.0)
     heights = y1 - 0.25 * (y0 - y2) * offset
     times = t[inner] + offset * (t[1] - t[0])
-    design = np.column_stack([np.ones_like(times), times])
-    coefficients, residuals, _, _ = np.linalg.lstsq(design, np.log(heights), rcond=None)
-    dof = max(1, len(times) - 2)
-    variance = (residuals[0] / dof if len(residuals) else 0.0) * np.linalg.inv(design.T @ design)[1, 1]
-    return GrowthRate(float(coefficients[1]), float(np.sqrt(max(variance, 0.0))), len(times))
+    sigma, error = _line_fit(times, np.log(heights))
+    return GrowthRate(sigma, error, len(times))
+
+
+def kick_state(state_names) -> str:
+    """The state an onset search kicks: the first rate state that exists (dphi_1, else r)."""
+    return "dphi_1" if "dphi_1" in state_names else "r"
+
+
+def onset_duration_s(method: str, frequency_rad_s: float, *, discard_s: float = 10.0) -> float:
+    """A run length [s] that suits the critical mode: 60 s, or ``discard_s`` + 8 periods of a
+    slow flutter (the peak fit needs 4 peaks of |phi_1| after the transient, 2 per period)."""
+    if method == "oscillation" and frequency_rad_s > 0:
+        return max(60.0, discard_s + 8 * 2 * np.pi / frequency_rad_s)
+    return 60.0
 
 
 @dataclass(frozen=True)
 class Onset:
-    """The onset speed [m/s], its uncertainty, and the sigma(V) samples [(V, sigma)]."""
+    """The onset speed [m/s], its uncertainty, the sigma(V) samples [(V, sigma)], and how."""
 
     engine: str
     onset_speed_mps: float
     uncertainty_mps: float
     samples: list[tuple[float, float]] = field(default_factory=list)
+    method: str = "oscillation"
+    kick_state: str = "dphi_1"
+    kick: float = 1e-4
+    duration_s: float = 60.0
 
     def document(self, predicted_speed_mps: float) -> dict:
         """The JSON document of ``combistab onset`` against the predicted V_c [m/s]."""
         return {
             "engine": self.engine,
+            "method": self.method,
+            "kick": {"state": self.kick_state, "value": self.kick},
+            "duration_s": self.duration_s,
             "onset_speed_mps": self.onset_speed_mps,
             "uncertainty_mps": self.uncertainty_mps,
             "predicted_speed_mps": predicted_speed_mps,
@@ -76,20 +140,62 @@ def onset_speed(
     engine: Engine,
     guess_mps: float,
     *,
+    method: str = "oscillation",
     disturbance: float = 1e-4,
     duration_s: float = 60.0,
+    discard_s: float = 10.0,
     xtol_mps: float = 1e-4,
     max_runs: int = 12,
+    budget_s: float = float("inf"),
+    run_budget_s: float = 300.0,
 ) -> Onset:
-    """Root of sigma(V) near ``guess_mps`` for an articulation-rate kick of ``disturbance`` rad/s."""
+    """Root of sigma(V) near ``guess_mps`` for a kick of ``disturbance`` [rad/s] on the first rate state.
+
+    ``method`` picks the growth-rate fit (module docstring); ``budget_s`` [s] bounds the whole
+    search (each run gets at most ``run_budget_s`` of it). Raises SearchTimeout,
+    EngineRunFailed or SearchFailed (from ``combistab.engines``) when it ends without a root.
+    """
+    if method not in METHODS:
+        raise ValueError(f"Invalid method {method!r}. Valid methods: {list(METHODS)}")
+    for name, value in (("disturbance", disturbance), ("duration_s", duration_s)):
+        if isinstance(value, bool) or not isinstance(value, int | float) or not 0 < value < float("inf"):
+            raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+    if not duration_s > discard_s:
+        raise ValueError(
+            f"duration_s must exceed discard_s = {discard_s:g} s (the transient), got {duration_s!r}"
+        )
+    deadline = Deadline(budget_s)
+    state = kick_state(engine.state_names)
     initial = np.zeros(len(engine.state_names))
-    initial[engine.state_names.index("dphi_1")] = disturbance
+    initial[engine.state_names.index(state)] = disturbance
     samples: list[tuple[float, float]] = []
     errors: dict[float, float] = {}
 
     def sigma(speed: float) -> float:
-        result = engine.run(speed, initial, duration_s, outputs=False)
-        rate = growth_rate(result)
+        if deadline.spent():
+            raise SearchTimeout(
+                f"the wall-clock budget of {budget_s:g} s was spent after {len(samples)} runs "
+                f"(sigma(V) samples {samples}); raise the budget to search longer"
+            )
+        budget = min(run_budget_s, deadline.remaining())
+        result = engine.run(speed, initial, duration_s, outputs=False, budget_s=budget)
+        if result.status is Status.FAILED:
+            raise EngineRunFailed(f"the {engine.name} run at V = {speed:.6g} m/s failed: {result.message}")
+        if result.status is Status.TIMEOUT:
+            raise SearchTimeout(
+                f"the {engine.name} run at V = {speed:.6g} m/s timed out ({result.message}); "
+                "raise the budget to search longer"
+            )
+        if result.status is Status.DIVERGED:
+            raise SearchFailed(
+                f"the {engine.name} run at V = {speed:.6g} m/s from a kick of {disturbance:g} on {state} "
+                f"diverged ({result.message}): a smaller kick (--kick) or a shorter run (--duration)"
+            )
+        try:
+            fit = growth_rate if method == "oscillation" else divergence_rate
+            rate = fit(result, discard_s=discard_s)
+        except ValueError as error:
+            raise SearchFailed(f"{method} fit: {error}") from None
         samples.append((speed, rate.sigma_per_s))
         errors[speed] = rate.standard_error_per_s
         return rate.sigma_per_s
@@ -108,7 +214,10 @@ def onset_speed(
             b = b + step
             fb = sigma(b)
     if fa * fb > 0:
-        raise ValueError(f"no sign change of the growth rate near {guess_mps} m/s in {len(samples)} runs")
+        raise SearchFailed(
+            f"no sign change of the growth rate near {guess_mps:.6g} m/s in {len(samples)} runs "
+            f"(sigma(V) samples {samples})"
+        )
     # Illinois variant of regula falsi: the bracket shrinks from both sides.
     side = 0
     while abs(b - a) > xtol_mps and len(samples) < max_runs:
@@ -128,4 +237,6 @@ def onset_speed(
     slope = (fb - fa) / (b - a) if a != b else float("nan")
     fit_error = max(errors.get(a, 0.0), errors.get(b, 0.0))
     uncertainty = (fit_error / abs(slope) if slope == slope and slope != 0 else 0.0) + abs(b - a)
-    return Onset(engine.name, float(root), float(uncertainty), samples)
+    return Onset(
+        engine.name, float(root), float(uncertainty), samples, method, state, disturbance, duration_s
+    )

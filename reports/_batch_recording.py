@@ -15,7 +15,13 @@ Entities:
   y is drawn negated), with labelled ticks: the normal form at orders 3 and 5, AUTO-07p's
   branch, the engines' thresholds;
 - ``/eigenvalues``: the loci of the eigenvalues of A(V) as a 2D plot, x = Re [1/s],
-  y = Im [rad/s] (negated likewise).
+  y = Im [rad/s] (negated likewise);
+- ``/batch/runs``: every run with its status (failed and not-applicable ones with their reason)
+  and its validity flags, as a Markdown table; ``/batch/outside_range``: a warning log entry per
+  result outside the model's range (``engines._validity``).
+
+A simulate run without a sample (timed out or failed before its first step) has no signals; it
+is listed in ``/batch/runs`` like every other run.
 
 The blueprint opens on one layout: vehicle view, articulation angles per engine, bifurcation
 diagram; further tabs hold the Fig. 5 cases, the eigenvalue loci and the inputs.
@@ -28,6 +34,9 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
+
+from ._markdown import validity_text
+from ._plots import _fig5_cases, sampled
 
 AMPLITUDE_SCALE = 10.0
 """Drawn units per radian of amplitude in the bifurcation diagram (x: 1 per m/s)."""
@@ -88,20 +97,19 @@ def _log_fig5(rec, run) -> list[str]:
     engine = run.document["engines"][0]
     lam = f"lambda{run.document['lambda_mps']:g}".replace("-", "m").replace(".", "p")
     base = f"/fig5/{engine['engine']}/{_label(run) if run.loading else lam}"
-    predicted = run.document["predicted_unstable_cycle_rad"].get("order5")
-    for case in engine["cases"]:
+    predicted = (run.document.get("predicted_unstable_cycle_rad") or {}).get("order5")
+    cases = _fig5_cases(run)
+    for case in cases:
         label = case["label"]
         t, x = arrays[f"case_{label}_t"], arrays[f"case_{label}_x"]
         times = [rr.TimeColumn("sim_time", duration=t)]
         rec.send_columns(
             f"{base}/case_{label}/phi_1", indexes=times, columns=rr.Scalars.columns(scalars=x[:, 0])
         )
-    span = max(len(arrays[f"case_{c['label']}_t"]) for c in engine["cases"])
-    t = next(
-        arrays[f"case_{c['label']}_t"] for c in engine["cases"] if len(arrays[f"case_{c['label']}_t"]) == span
-    )
+    span = max(len(arrays[f"case_{c['label']}_t"]) for c in cases)
+    t = next(arrays[f"case_{c['label']}_t"] for c in cases if len(arrays[f"case_{c['label']}_t"]) == span)
     times = [rr.TimeColumn("sim_time", duration=t)]
-    for name, value in (("threshold", engine["threshold_rad"]), ("predicted_order5", predicted)):
+    for name, value in (("threshold", engine.get("threshold_rad")), ("predicted_order5", predicted)):
         if value is None:
             continue
         for sign, suffix in ((1, "plus"), (-1, "minus")):
@@ -144,7 +152,7 @@ def _log_bifurcation(rec, results) -> None:
                     static=True,
                 )
     for run in [r for r in results.of("cycles") if r.status == "completed"]:
-        branch = run.document.get("branch", {})
+        branch = run.document.get("branch") or {}  # None: no Hopf point in the range
         if branch.get("speed_mps"):
             first = next(iter(branch["amplitude_rad"]))
             points = np.column_stack(
@@ -157,8 +165,8 @@ def _log_bifurcation(rec, results) -> None:
                 static=True,
             )
     for run in [r for r in results.of("fig5") if r.status == "completed"]:
-        for engine in run.document["engines"]:
-            if engine.get("threshold_rad") is not None:
+        for engine in run.document.get("engines") or []:
+            if engine.get("threshold_rad") is not None and run.document.get("speed_mps") is not None:
                 name = engine["engine"]
                 rec.log(
                     f"/bifurcation/{_loading_segment(run)}/threshold/{name}/{_label(run)}",
@@ -200,6 +208,46 @@ def _log_bifurcation(rec, results) -> None:
         ),
         static=True,
     )
+
+
+def _run_validity(run) -> str:
+    """A run's validity cell (simulate: its flags; cycles, fig5, predict: their articulation)."""
+    from ._markdown import _case_outside, _cycles_outside, _prediction_range
+
+    d = run.document
+    if run.study == "simulate":
+        return validity_text(d.get("validity"))
+    if run.study == "cycles" and run.status == "completed":
+        return _cycles_outside(d.get("validity")) or validity_text(d.get("validity"))
+    if run.study == "fig5" and run.status == "completed":
+        cases = [c for e in d.get("engines") or [] for c in e.get("cases") or [] if _case_outside(c)]
+        return ("OUTSIDE: case(s) " + ", ".join(c["label"] for c in cases) + " past 30 deg") if cases else "-"
+    if run.study == "predict" and run.status == "completed":
+        return "; ".join(
+            f"{order}: {_prediction_range(o.get('validity'))}"
+            for order, o in (d.get("predictions") or {}).items()
+        )
+    return "-"
+
+
+def _log_runs(rec, results) -> None:
+    """``/batch/runs`` (every run's status, reason and validity) and ``/batch/outside_range``."""
+    import rerun as rr
+
+    rows = ["| run | status | model's range | reason |", "|---|---|---|---|"]
+    for run in results.runs:
+        validity = _run_validity(run)
+        reason = run.reason.splitlines()[0] if run.reason else ""
+        rows.append(f"| `{run.run_id}` | {run.status} | {validity} | {reason.replace('|', '/')} |")
+        if "OUTSIDE" in validity:
+            rec.log(
+                "/batch/outside_range",
+                rr.TextLog(
+                    f"{run.run_id}: outside the model's range: {validity}", level=rr.TextLogLevel.WARN
+                ),
+                static=True,
+            )
+    rec.log("/batch/runs", rr.TextDocument("\n".join(rows), media_type=rr.MediaType.MARKDOWN), static=True)
 
 
 def _log_eigenvalues(rec, results) -> None:
@@ -246,7 +294,7 @@ def batch_blueprint(results):
     """(blueprint, origins of its views): the layout the viewer opens the batch recording with."""
     import rerun.blueprint as rrb
 
-    simulations = [r for r in results.of("simulate") if r.status != "failed"]
+    simulations = [r for r in results.of("simulate") if sampled(r)]
     engines = list(dict.fromkeys(r.parameters["engine"] for r in simulations))
     first = simulations[0] if simulations else None
     vehicle_view = (
@@ -282,6 +330,13 @@ def batch_blueprint(results):
         tabs.append(rrb.Spatial2DView(origin="/eigenvalues", name="eigenvalues: Re [1/s] vs Im [rad/s]"))
     tabs.append(
         rrb.Horizontal(
+            rrb.TextDocumentView(origin="/batch/runs", name="runs: status and model's range"),
+            rrb.TextLogView(origin="/batch/outside_range", name="outside the model's range"),
+            name="runs",
+        )
+    )
+    tabs.append(
+        rrb.Horizontal(
             rrb.TextDocumentView(origin="/inputs/scenario", name="scenario"),
             rrb.TextDocumentView(origin="/inputs/vehicle", name="vehicle"),
             name="inputs",
@@ -309,7 +364,7 @@ def write_batch_recording(results, path: str | Path) -> Path:
     path = Path(path)
     vehicle_document = tomllib.loads(results.vehicle_text)
     rec = rr.RecordingStream("combistab", recording_id=f"batch-{results.name}")
-    simulations = [r for r in results.of("simulate") if r.status != "failed"]
+    simulations = [r for r in results.of("simulate") if sampled(r)]
     blueprint, _ = batch_blueprint(results)
     path.parent.mkdir(parents=True, exist_ok=True)
     rec.save(path, default_blueprint=blueprint)
@@ -348,8 +403,9 @@ def write_batch_recording(results, path: str | Path) -> Path:
             articulation=f"/articulation/{engine}/{label}",
         )
     for run in results.of("fig5"):
-        if run.status == "completed" and run.document["engines"][0].get("cases"):
+        if run.status == "completed" and _fig5_cases(run):
             _log_fig5(rec, run)
+    _log_runs(rec, results)
     _log_bifurcation(rec, results)
     _log_eigenvalues(rec, results)
     rec.flush()

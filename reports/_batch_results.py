@@ -1,4 +1,8 @@
-"""Reading a batch's stored runs back (``DIR/runs/*.json`` and ``*.npz``), without rerunning."""
+"""Reading a batch's stored runs back (``DIR/runs/*.json`` and ``*.npz``), without rerunning.
+
+JSON null (how NaN and missing values are stored) reads as None, i.e. missing, everywhere in the
+report; a record whose document is not a table reads as an empty document.
+"""
 
 from __future__ import annotations
 
@@ -21,6 +25,11 @@ class StoredRun:
     wall_seconds: float
     arrays_path: Path | None
 
+    @property
+    def reason(self) -> str:
+        """Why the run has no result: a not-applicable run's reason, a failed run's error, else ""."""
+        return self.document.get("reason") or self.document.get("error") or ""
+
     def arrays(self) -> dict[str, np.ndarray]:
         """The run's time histories by name ({} if it has none)."""
         if self.arrays_path is None or not self.arrays_path.exists():
@@ -31,7 +40,7 @@ class StoredRun:
     @property
     def loading(self) -> tuple[str, float] | None:
         """(key, value) of the run's loading override, or None."""
-        items = list(self.parameters.get("loading", {}).items())
+        items = list((self.parameters.get("loading") or {}).items())
         return items[0] if items else None
 
 
@@ -66,9 +75,9 @@ def load_batch(out_dir: str | Path) -> BatchResults:
                 run_id=record["run_id"],
                 study=record["study"],
                 status=record["status"],
-                parameters=record["parameters"],
-                document=record["document"],
-                wall_seconds=record["wall_seconds"],
+                parameters=record.get("parameters") or {},
+                document=record["document"] if isinstance(record.get("document"), dict) else {},
+                wall_seconds=record.get("wall_seconds") or 0.0,
                 arrays_path=npz if npz.exists() else None,
             )
         )

@@ -1,6 +1,104 @@
-"""``report.md`` of a batch: the runs, then predicted vs continued vs simulated tables, and plots."""
+"""``report.md`` of a batch: the runs, then predicted vs continued vs simulated tables, and plots.
+
+Every status renders (completed, diverged, timeout, failed, not_applicable: the last two with
+their error or reason), and every result with validity flags (``combistab.engines._validity``)
+shows them in a "model's range" column; a warning line under the run counts says how many
+results are outside the model's range.
+"""
 
 from __future__ import annotations
+
+import math
+
+
+def validity_text(validity) -> str:
+    """A stored validity document as a table cell: "inside", "OUTSIDE: ...", or "-" (not checked)."""
+    if not validity:
+        return "-"
+    problems = []
+    limit = validity.get("articulation_limit_rad")
+    if validity.get("articulation_ok") is False:
+        problems.append(
+            f"articulation {validity['max_articulation_rad']:.3g} rad > {limit:.3g} rad "
+            f"({math.degrees(limit):.0f} deg)"
+        )
+    if validity.get("slip_saturated"):
+        problems.append(
+            f"tyre slip past saturation (K tan alpha = {validity.get('max_slip_ratio') or 0:.3g})"
+        )
+    if validity.get("drive_force_ok") is False:
+        problems.append(
+            f"drive force {validity['max_drive_force_N'] / 1000:.4g} kN > "
+            f"{validity['drive_force_limit_N'] / 1000:.4g} kN"
+        )
+    if problems:
+        return "OUTSIDE: " + "; ".join(problems)
+    checked = [validity.get(k) for k in ("articulation_ok", "slip_saturated", "drive_force_ok")]
+    return "-" if all(c is None for c in checked) else "inside"
+
+
+def _outside(validity) -> bool:
+    return validity_text(validity).startswith("OUTSIDE")
+
+
+def _reason(run) -> str:
+    return f"{run.status.replace('_', ' ')}: {run.reason}" if run.reason else run.status.replace("_", " ")
+
+
+def _outside_count(results) -> int:
+    """How many stored results carry a raised validity flag."""
+    count = 0
+    for run in results.runs:
+        d = run.document
+        if run.study == "simulate":
+            count += _outside(d.get("validity"))
+        elif run.study == "cycles" and run.status == "completed":
+            count += bool(_cycles_outside(d.get("validity")))
+        elif run.study == "fig5" and run.status == "completed":
+            count += any(_case_outside(c) for e in d.get("engines") or [] for c in e.get("cases") or [])
+        elif run.study == "predict" and run.status == "completed":
+            count += any(
+                _outside((o.get("validity") or {}).get("fold")) for o in (d.get("predictions") or {}).values()
+            )
+    return count
+
+
+def _cycles_outside(validity) -> str:
+    """A ``[cycles]`` run's stored validity as a cell: "" when every cycle is inside."""
+    v = validity or {}
+    outside = v.get("points_outside_range", v.get("points_beyond_limit")) or 0
+    folds = v.get("folds_outside_range", v.get("folds_beyond_limit")) or 0
+    if not outside and not folds:
+        return ""
+    why = []
+    if v.get("points_beyond_limit"):
+        why.append(
+            f"{v['points_beyond_limit']} past {math.degrees(v['articulation_limit_rad']):.0f} deg "
+            f"(up to {v['max_articulation_rad']:.3g} rad)"
+        )
+    if v.get("slip_saturated"):
+        why.append(f"tyre slip saturated (K tan alpha up to {v['max_slip_ratio']:.3g})")
+    if v.get("drive_force_ok") is False:
+        why.append(
+            f"drive force up to {v['max_drive_force_N'] / 1000:.4g} kN > "
+            f"{v['drive_force_limit_N'] / 1000:.4g} kN"
+        )
+    return (
+        f"OUTSIDE: {outside} cycles "
+        f"({v.get('stable_points_outside_range', v.get('stable_points_beyond_limit', 0))} "
+        f"stable), {folds} folds: " + "; ".join(why)
+    )
+
+
+def _case_outside(case) -> bool:
+    """A Fig. 5 case outside the model's range: by its run's flags when stored (``validity``),
+    else by its max |phi_1| against the articulation limit."""
+    from combistab.engines._validity import ARTICULATION_LIMIT_RAD
+
+    if case.get("validity"):
+        return _outside(case["validity"])
+    peak = case.get("max_phi_rad")
+    return peak is not None and peak > ARTICULATION_LIMIT_RAD
 
 
 def _number(value, spec: str = ".6f") -> str:
@@ -36,6 +134,14 @@ def report_markdown(results, plots: list[str]) -> str:
         "Rebuild with `combistab report " + str(results.out_dir) + "` (no rerun).",
         "",
     ]
+    outside = _outside_count(results)
+    if outside:
+        lines += [
+            f"**WARNING: {outside} result(s) are outside the model's range** (articulation past 30 deg, "
+            "tyre slip past saturation, or a drive force the towing unit's wheels cannot transmit): "
+            'see the "model\'s range" columns.',
+            "",
+        ]
     predictions = [r for r in results.of("predict") if r.status == "completed"]
     if predictions:
         lines += ["## Predictions (normal form of the truncated equations)", ""]
@@ -59,6 +165,7 @@ def report_markdown(results, plots: list[str]) -> str:
                         _number(d["K3"], ".6g"),
                         _number(d.get("K5"), ".6g"),
                         _number(d.get("fold_speed_mps"), ".4f"),
+                        _prediction_range(d.get("validity")),
                     ]
                 )
         lines += _table(
@@ -72,25 +179,51 @@ def report_markdown(results, plots: list[str]) -> str:
                 "K3",
                 "K5",
                 "V_n [m/s]",
+                "model's range",
             ],
             rows,
         )
     cycles = [r for r in results.of("cycles") if r.status == "completed"]
-    if cycles:
+    if results.of("cycles"):
         lines += ["## Continuation (AUTO-07p) vs predicted", ""]
         rows = []
+        for run in results.of("cycles"):
+            if run.status != "completed":
+                rows.append([_loading(run), _reason(run), "-", "-", "-", "-"])
         for run in cycles:
             d = run.document
             predicted = _predicted_critical(results, run)
-            for speed in d.get("hopf_speeds_mps", []):
+            if not d.get("hopf_speeds_mps"):
                 rows.append(
-                    [_loading(run), "Hopf", _number(speed), _number(predicted), _relative(speed, predicted)]
+                    [
+                        _loading(run),
+                        "Hopf",
+                        f"none: {d.get('branch_end') or '-'}",
+                        _number(predicted),
+                        "-",
+                        "-",
+                    ]
                 )
+            for speed in d.get("hopf_speeds_mps") or []:
+                rows.append(
+                    [
+                        _loading(run),
+                        "Hopf",
+                        _number(speed),
+                        _number(predicted),
+                        _relative(speed, predicted),
+                        "-",
+                    ]
+                )
+            outside = _cycles_outside(d.get("validity"))
+            if outside:
+                points = len((d.get("branch") or {}).get("speed_mps") or [])
+                rows.append([_loading(run), "cycle branch", f"{points} cycles", "-", "-", outside])
             predicted_fold = _predicted_fold(results, run)
-            folds = d.get("folds", [])
+            folds = d.get("folds") or []
             if not folds and predicted_fold is not None:
                 rows.append(
-                    [_loading(run), "fold of cycles", "none on the branch", _number(predicted_fold), "-"]
+                    [_loading(run), "fold of cycles", "none on the branch", _number(predicted_fold), "-", "-"]
                 )
             # A predicted V_n is compared with the nearest fold only; AUTO's other folds stand alone.
             nearest = (
@@ -107,9 +240,13 @@ def report_markdown(results, plots: list[str]) -> str:
                         _number(fold["speed_mps"]),
                         _number(reference),
                         _relative(fold["speed_mps"], reference),
+                        validity_text(fold.get("validity")),
                     ]
                 )
-        lines += _table(["loading", "point", "AUTO [m/s]", "predicted [m/s]", "AUTO / predicted - 1"], rows)
+        lines += _table(
+            ["loading", "point", "AUTO [m/s]", "predicted [m/s]", "AUTO / predicted - 1", "model's range"],
+            rows,
+        )
         amplitude_rows = []
         for run in cycles:
             amplitude_rows += _amplitude_rows(results, run)
@@ -174,7 +311,7 @@ def report_markdown(results, plots: list[str]) -> str:
             d = run.document
             if run.status != "completed":
                 rows.append(
-                    [_loading(run), run.parameters["engine"], "failed", "-", "-", "-", d.get("error", "")]
+                    [_loading(run), run.parameters.get("engine", "-"), run.status, "-", "-", "-", run.reason]
                 )
                 continue
             rows.append(
@@ -183,9 +320,9 @@ def report_markdown(results, plots: list[str]) -> str:
                     d["engine"],
                     _number(d["onset_speed_mps"]),
                     _number(d["uncertainty_mps"], ".1e"),
-                    _number(d["predicted_speed_mps"]),
-                    f"{d['relative_difference']:+.2e}",
-                    f"{len(d['sigma_samples'])} runs, {run.wall_seconds:.1f} s",
+                    _number(d.get("predicted_speed_mps")),
+                    _number(d.get("relative_difference"), "+.2e"),
+                    f"{len(d.get('sigma_samples') or [])} runs, {run.wall_seconds:.1f} s",
                 ]
             )
         lines += _table(
@@ -196,28 +333,51 @@ def report_markdown(results, plots: list[str]) -> str:
         lines += ["## Fig. 5: disturbance threshold vs the unstable limit cycle (amplitude of phi_1)", ""]
         rows = []
         for run in fig5:
-            if run.status != "completed":
-                error = run.document.get("error", "")
-                rows.append([_loading(run), run.parameters["engine"], "-", "failed", "-", "-", "-", error])
+            if run.status != "completed" or not run.document.get("engines"):
+                rows.append(
+                    [_loading(run), run.parameters.get("engine", "-"), "-", _reason(run), "-", "-", "-", "-"]
+                )
                 continue
             d = run.document
             e = d["engines"][0]
-            rel = e["relative_difference"]
-            outcomes = ", ".join(f"({c['label']}) {c['outcome']}" for c in e["cases"])
-            if not e["converged"]:
-                last = e["bisection_runs"][-1] if e["bisection_runs"] else None
-                why = f"; last run {last['outcome']} at {last['decided_at_s']:.0f} s" if last else ""
+            rel = e.get("relative_difference") or {}
+            cases = e.get("cases") or []
+            outcomes = ", ".join(
+                f"({c['label']}) {c['outcome']}"
+                + (
+                    " "
+                    + (
+                        validity_text(c["validity"])
+                        if c.get("validity")
+                        else f"OUTSIDE: max phi_1 {c['max_phi_rad']:.3g} rad"
+                    )
+                    if _case_outside(c)
+                    else ""
+                )
+                for c in cases
+            )
+            if not e.get("converged"):
+                runs = e.get("bisection_runs") or []
+                last = runs[-1] if runs else None
+                why = (
+                    f"; last run {last['outcome']} at {_number(last.get('decided_at_s'), '.0f')} s"
+                    if last
+                    else ""
+                )
                 outcomes = f"NOT converged{why} (lengthen duration_s); " + (outcomes or "no cases run")
+            predicted = d.get("predicted_unstable_cycle_rad") or {}
             rows.append(
                 [
                     _loading(run),
-                    e["engine"],
-                    f"{d['speed_mps']:.4f}",
-                    f"{e['threshold_rad']:.6f} [{e['decays_rad']:.6f}, {e['grows_rad']:.6f}]",
-                    " / ".join(_number(d["predicted_unstable_cycle_rad"][o]) for o in ("order3", "order5")),
-                    _number(d["shooting_cycle_rad"]),
+                    e.get("engine", "-"),
+                    _number(d.get("speed_mps"), ".4f"),
+                    f"{_number(e.get('threshold_rad'))} "
+                    f"[{_number(e.get('decays_rad'))}, {_number(e.get('grows_rad'))}]",
+                    " / ".join(_number(predicted.get(o)) for o in ("order3", "order5")),
+                    _number(d.get("shooting_cycle_rad")),
                     " / ".join(
-                        "-" if rel[k] is None else f"{rel[k]:+.2%}" for k in ("order3", "order5", "shooting")
+                        "-" if rel.get(k) is None else f"{rel[k]:+.2%}"
+                        for k in ("order3", "order5", "shooting")
                     ),
                     outcomes,
                 ]
@@ -241,17 +401,18 @@ def report_markdown(results, plots: list[str]) -> str:
         rows = []
         for run in simulations:
             p, d = run.parameters, run.document
-            disturbance = ", ".join(f"{k} = {v:g}" for k, v in p["disturbance"].items())
-            peak = d.get("max_abs", {}).get("phi_1") if run.status != "failed" else None
+            disturbance = ", ".join(f"{k} = {v:g}" for k, v in (p.get("disturbance") or {}).items())
+            peak = (d.get("max_abs") or {}).get("phi_1")
             rows.append(
                 [
                     _loading(run),
-                    p["engine"],
-                    f"{p['speed_mps']:g}",
+                    p.get("engine", "-"),
+                    _number(p.get("speed_mps"), "g"),
                     disturbance,
                     run.status,
                     _number(peak, ".5f"),
-                    d.get("message", d.get("error", "")),
+                    validity_text(d.get("validity")),
+                    d.get("message") or run.reason,
                     f"{run.wall_seconds:.2f}",
                 ]
             )
@@ -263,6 +424,7 @@ def report_markdown(results, plots: list[str]) -> str:
                 "disturbance",
                 "status",
                 "max abs phi_1 [rad]",
+                "model's range",
                 "message",
                 "wall [s]",
             ],
@@ -271,16 +433,37 @@ def report_markdown(results, plots: list[str]) -> str:
     failed = [r for r in results.runs if r.status == "failed"]
     if failed:
         lines += ["## Failed runs (retried when the batch runs again)", ""]
-        lines += [f"- `{r.run_id}`: {r.document.get('error', '')}" for r in failed] + [""]
+        lines += [f"- `{r.run_id}`: {r.reason}" for r in failed] + [""]
+    skipped = [r for r in results.runs if r.status == "not_applicable"]
+    if skipped:
+        lines += ["## Not applicable (kept; the study cannot apply to that loading)", ""]
+        lines += [f"- `{r.run_id}`: {r.reason}" for r in skipped] + [""]
     if plots:
         lines += ["## Plots", ""]
         lines += [f"![{name}]({name})" for name in plots] + [""]
     return "\n".join(lines)
 
 
+def _prediction_range(validity) -> str:
+    """Where a prediction's cycles leave the model's range (its stored validity), as a cell."""
+    if not validity:
+        return "-"
+    parts = []
+    speed = validity.get("speed_at_limit_mps")
+    if speed is not None and speed > 0:
+        parts.append(f"cycles past 30 deg from V = {speed:.2f} m/s")
+    if _outside(validity.get("fold")):
+        parts.append("fold " + validity_text(validity["fold"]))
+    return "; ".join(parts) or "inside"
+
+
 def _predicted(results, run, field: str, order: str):
     for p in results.of("predict"):
-        if p.status == "completed" and p.loading == run.loading and order in p.document["predictions"]:
+        if (
+            p.status == "completed"
+            and p.loading == run.loading
+            and order in (p.document.get("predictions") or {})
+        ):
             return p.document["predictions"][order][field]
     return None
 

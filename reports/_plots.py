@@ -1,7 +1,10 @@
 """PNG plots of a batch (matplotlib, Agg backend), reproducing the paper's kinds of figures.
 
 Each function takes :class:`~._batch_results.BatchResults` and a path, writes one PNG and
-returns the path, or returns None when the batch has nothing to plot for it:
+returns the path, or returns None when the batch has nothing to plot for it (runs that failed,
+do not apply, or stopped before their first sample are left out of a plot, never crash it; the
+report lists them). The articulation limit of the model (30 degrees, ``engines._validity``) is
+drawn as a dashed line where amplitudes or angles are plotted:
 
 - :func:`stability_boundary` (Figs 3 and 6): V_c over the varied loading key, subcritical and
   supercritical parts marked, with the engines' onset speeds;
@@ -17,6 +20,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from combistab.engines._validity import ARTICULATION_LIMIT_RAD
 
 ENGINE_COLOURS = {
     "native": "tab:blue",
@@ -138,7 +142,7 @@ def amplitude_branches(results, path: Path) -> Path | None:
                         label = f"normal form order {order}, {kind}{tag}"
                         ax.plot(speeds, branch[:, b], style, color=colour, lw=1.0, label=label)
         for run in [r for r in cycles if _loading_key(r) == loading]:
-            branch = run.document.get("branch", {})
+            branch = run.document.get("branch") or {}  # None: no Hopf point in the range
             speeds = np.asarray(branch.get("speed_mps", []), dtype=float)
             if not len(speeds):
                 continue
@@ -157,11 +161,13 @@ def amplitude_branches(results, path: Path) -> Path | None:
                     )
         for run in [r for r in thresholds if _loading_key(r) == loading]:
             document = run.document
-            speed = document["speed_mps"]
+            speed = document.get("speed_mps")
+            if speed is None:
+                continue
             if document.get("shooting_cycle_rad"):
                 shooting = document["shooting_cycle_rad"]
                 ax.plot(speed, shooting, "D", color="tab:purple", mfc="none", label=f"shooting{tag}")
-            for engine in document["engines"]:
+            for engine in document.get("engines") or []:
                 if engine.get("threshold_rad") is not None:
                     name = engine["engine"]
                     colour = ENGINE_COLOURS.get(name)
@@ -173,6 +179,7 @@ def amplitude_branches(results, path: Path) -> Path | None:
                         ms=9,
                         label=f"threshold {name}{tag}",
                     )
+    ax.axhline(ARTICULATION_LIMIT_RAD, color="tab:red", ls="--", lw=0.8, label="limit of the model (30 deg)")
     ax.set_xlabel("forward speed V [m/s]")
     ax.set_ylabel("amplitude of phi_1 [rad]")
     ax.set_ylim(0, min(ax.get_ylim()[1], 1.6))  # past ~pi/2 the branches are jackknifes, not sway
@@ -185,27 +192,30 @@ def amplitude_branches(results, path: Path) -> Path | None:
 
 
 def fig5_histories(results, path: Path) -> Path | None:
-    runs = [
-        r for r in results.of("fig5") if r.status == "completed" and r.document["engines"][0].get("cases")
-    ]
+    runs = [r for r in results.of("fig5") if r.status == "completed" and _fig5_cases(r)]
     if not runs:
         return None
     plt, figure, axes = _figure(len(runs), 1, size=(9.0, 2.8 * len(runs)))
     for ax, run in zip(axes[:, 0], runs, strict=True):
         arrays = run.arrays()
         engine = run.document["engines"][0]
-        threshold = engine["threshold_rad"]
-        for case in engine["cases"]:
+        threshold = engine.get("threshold_rad")
+        peak = 0.0
+        for case in _fig5_cases(run):
             label = case["label"]
             t, x = arrays[f"case_{label}_t"], arrays[f"case_{label}_x"]
             ax.plot(t, x[:, 0], lw=0.8, label=f"({label}) {case['amplitude_rad']:.4f} rad: {case['outcome']}")
+            peak = max(peak, float(np.max(np.abs(x[:, 0]))))
         for sign in (1, -1):
-            ax.axhline(sign * threshold, color="k", ls=":", lw=0.8)
-        peak = max(np.max(np.abs(arrays[f"case_{c['label']}_x"][:, 0])) for c in engine["cases"])
+            if threshold is not None:
+                ax.axhline(sign * threshold, color="k", ls=":", lw=0.8)
+            if peak > ARTICULATION_LIMIT_RAD:
+                ax.axhline(sign * ARTICULATION_LIMIT_RAD, color="tab:red", ls="--", lw=0.8)
         ax.set_ylim(-1.05 * peak, 1.05 * peak)
         ax.set_title(
-            f"{engine['engine']} at V = V_c {run.document['lambda_mps']:+g} m/s: "
-            f"threshold {threshold:.5f} rad (dotted)",
+            f"{engine['engine']} at V = V_c {run.document.get('lambda_mps', float('nan')):+g} m/s: "
+            f"threshold {threshold if threshold is not None else float('nan'):.5f} rad (dotted)"
+            + ("; red dashed: limit of the model" if peak > ARTICULATION_LIMIT_RAD else ""),
             fontsize=9,
         )
         ax.set_ylabel("phi_1 [rad]")
@@ -215,8 +225,28 @@ def fig5_histories(results, path: Path) -> Path | None:
     return _save(plt, figure, path)
 
 
+def _fig5_cases(run) -> list[dict]:
+    """The Fig. 5 cases of a stored run that have samples to plot."""
+    engines = run.document.get("engines") or []
+    if not engines:
+        return []
+    arrays = run.arrays()
+    return [
+        c
+        for c in engines[0].get("cases") or []
+        if len(arrays.get(f"case_{c['label']}_t", ())) and len(arrays.get(f"case_{c['label']}_x", ()))
+    ]
+
+
+def sampled(run) -> bool:
+    """Whether a stored simulate run has at least one sample (a run that timed out or failed
+    before its first sample, or does not apply, has none)."""
+    arrays = run.arrays()
+    return "t" in arrays and "x" in arrays and len(arrays["t"]) > 0
+
+
 def simulation_histories(results, path: Path, *, max_panels: int = 12) -> Path | None:
-    runs = [r for r in results.of("simulate") if r.status != "failed"]
+    runs = [r for r in results.of("simulate") if sampled(r)]
     if not runs:
         return None
     groups: dict[tuple, list] = {}
@@ -245,10 +275,19 @@ def simulation_histories(results, path: Path, *, max_panels: int = 12) -> Path |
                 arrays["x"][:, 0],
                 lw=0.8,
                 color=ENGINE_COLOURS.get(engine),
-                label=f"{engine} ({run.status})",
+                label=f"{engine} ({run.status}"
+                + (
+                    ", outside the model's range"
+                    if (run.document.get("validity") or {}).get("within_range") is False
+                    else ""
+                )
+                + ")",
             )
         peak = max(float(np.max(np.abs(r.arrays()["x"][:, 0]))) for r in groups[key])
         ax.set_ylim(-1.2 * peak, 1.2 * peak)  # the linear envelope may grow far past the run
+        if peak > ARTICULATION_LIMIT_RAD:
+            for sign in (1, -1):
+                ax.axhline(sign * ARTICULATION_LIMIT_RAD, color="tab:red", ls="--", lw=0.8)
         loading = ", ".join(f"{k} = {v:g}" for k, v in key[0])
         disturbance = ", ".join(f"{k} = {v:g}" for k, v in key[2])
         ax.set_title(f"V = {key[1]:g} m/s, {disturbance}{'; ' + loading if loading else ''}", fontsize=9)

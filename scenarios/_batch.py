@@ -1,114 +1,66 @@
-"""Running a scenario's runs as a batch: in parallel, resumable, nothing lost.
+"""Running a scenario's runs as a batch: in parallel, resumable, nothing lost or overwritten.
 
-Output folder (``DIR``)::
+The folder layout and how stored runs are verified: :mod:`._run_store`.
 
-    DIR/scenario.toml, DIR/vehicle.toml   copies of the inputs, as run
-    DIR/runs/<run_id>.json                 one per finished run: spec, digest, status, document
-    DIR/runs/<run_id>.npz                  its time histories (if any)
-    DIR/batch.json                         the index: every run's status, wall time, and totals
-
-1. Each finished run is written atomically (a temporary file renamed into place; the .npz before
-   the .json, so a .json always has its arrays).
-2. Running the same batch again skips every run whose .json has the same digest and did not
-   fail; failed runs (an exception) are retried; diverged and timed-out runs are results.
-3. Parallelism: a local process pool of ``jobs`` workers (default: the number of cores), or a
-   Dask ``distributed`` scheduler at ``scheduler`` (an address like tcp://host:8786). ``jobs=1``
-   runs in this process. A run's result does not depend on where it ran.
+1. Output folder: a new or empty folder, or one of combistab's own batch folders; any other
+   non-empty folder is refused (combistab never replaces files it did not write). The folder
+   and ``runs/`` are checked writable before any run starts.
+2. Each finished run is written atomically (the .npz, then the .json with the .npz's sha256 and
+   its own checksum), as soon as it finishes.
+3. Running the same batch again skips every run whose stored record is intact, has the same
+   digest and did not fail; failed runs (an exception, a dead worker) are retried; damaged ones
+   (truncated, edited, not a record) are run again with a warning; diverged, timed-out and
+   not-applicable runs are results.
+4. Parallelism: local worker processes (:mod:`._local_pool`, ``jobs``, default the number of
+   cores; ``jobs=1`` runs in this process), or a Dask ``distributed`` scheduler at
+   ``scheduler`` (:mod:`._dask_backend`). A run's result does not depend on where it ran.
+5. Ctrl-C: the runs that finished are stored, the interrupted ones are not, and
+   ``KeyboardInterrupt`` goes on up (the CLI exits 130); running the batch again resumes.
 """
 
 from __future__ import annotations
 
-import json
+import contextlib
 import os
-import shutil
 import sys
-import tempfile
 import time
-from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
-import numpy as np
-
+from ._dask_backend import WORKER_WAIT_S, connect, run_on_dask
+from ._json_output import json_text, write_text_atomic
+from ._local_pool import run_in_pool
 from ._run_execution import RunOutcome, execute_run
+from ._run_store import check_out_folder, prepare_folder, read_stored_run, write_outcome
 from ._scenario import RunSpec, Scenario
 
 
 @dataclass(frozen=True)
 class BatchSummary:
-    """How a batch went: counts per status, runs skipped as already done, wall time [s]."""
+    """How a batch went: counts per status, runs skipped as already done, wall time [s], and the
+    stored runs found damaged (and run again)."""
 
     out_dir: Path
     total: int
     skipped: int
     statuses: dict[str, int]
     wall_seconds: float
+    damaged: tuple[str, ...] = ()
 
     @property
     def failed(self) -> int:
         return self.statuses.get("failed", 0)
 
 
-def _write_atomic(path: Path, write: Callable[[Path], None]) -> None:
-    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    os.close(descriptor)
-    try:
-        write(Path(temporary))
-        os.replace(temporary, path)
-    finally:
-        if os.path.exists(temporary):
-            os.remove(temporary)
-
-
-def _json_default(value):
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, complex):
-        return [value.real, value.imag]
-    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
-
-
-def write_outcome(runs_dir: Path, spec: RunSpec, outcome: RunOutcome) -> None:
-    """Store one finished run (arrays first, then the JSON that marks it done)."""
-    stale = runs_dir / f"{spec.run_id}.npz"
-    if not outcome.arrays and stale.exists():
-        stale.unlink()  # an earlier attempt's arrays do not belong to this result
-    if outcome.arrays:
-
-        def save_arrays(temporary: Path) -> None:
-            with open(temporary, "wb") as handle:
-                np.savez_compressed(handle, **outcome.arrays)
-
-        _write_atomic(runs_dir / f"{spec.run_id}.npz", save_arrays)
-    record = {
-        "run_id": spec.run_id,
-        "study": spec.study,
-        "digest": spec.digest,
-        "parameters": spec.parameters,
-        "status": outcome.status,
-        "wall_seconds": outcome.wall_seconds,
-        "document": outcome.document,
-    }
-    text = json.dumps(record, indent=1, default=_json_default, allow_nan=True)
-    _write_atomic(runs_dir / f"{spec.run_id}.json", lambda temporary: temporary.write_text(text))
-
-
-def stored_record(runs_dir: Path, spec: RunSpec) -> dict | None:
-    """The stored record of a run if it is done (same digest, not failed), else None."""
-    path = runs_dir / f"{spec.run_id}.json"
-    if not path.exists():
-        return None
-    try:
-        record = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError):
-        return None
-    if record.get("digest") != spec.digest or record.get("status") == "failed":
-        return None
-    return record
+def stored_record(runs_dir: Path, spec: RunSpec) -> tuple[dict[str, Any] | None, str | None]:
+    """``(record, None)`` if the run is done (intact, same digest, not failed), else
+    ``(None, why it is damaged)`` or ``(None, None)`` (absent, stale or failed: just run it)."""
+    record, problem = read_stored_run(runs_dir, spec.run_id)
+    if record is None or record["digest"] != spec.digest or record["status"] == "failed":
+        return None, problem
+    return record, None
 
 
 class Progress:
@@ -138,40 +90,9 @@ class Progress:
         print(("\x1b[2K" if self.tty else "") + line, end=end, file=self.stream, flush=True)
 
 
-def _result_or_failure(future, spec: dict) -> RunOutcome:
-    """The future's outcome; a worker that died (or a lost connection) fails only its run."""
-    try:
-        return future.result()
-    except Exception as error:  # noqa: BLE001 - recorded as a failed run, retried on the next batch
-        document = {"error": f"the worker running it failed: {type(error).__name__}: {error}"}
-        return RunOutcome(spec["run_id"], "failed", document)
-
-
-def _in_process(specs: list[dict]) -> Iterable[RunOutcome]:
+def _in_process(specs: list[dict], store: Callable[[RunOutcome], None]) -> None:
     for spec in specs:
-        yield execute_run(spec)
-
-
-def _process_pool(specs: list[dict], jobs: int) -> Iterable[RunOutcome]:
-    import multiprocessing
-
-    # spawn: a fresh interpreter per worker (engines hold native libraries and callbacks that
-    # must not be inherited mid-state through fork).
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = {pool.submit(execute_run, spec): spec for spec in specs}
-        for future in as_completed(futures):
-            yield _result_or_failure(future, futures[future])
-
-
-def _dask(specs: list[dict], address: str) -> Iterable[RunOutcome]:
-    from distributed import Client
-    from distributed import as_completed as dask_completed
-
-    with Client(address) as client:
-        futures = client.map(execute_run, specs, pure=False, key=[f"combistab-{s['run_id']}" for s in specs])
-        by_future = dict(zip(futures, specs, strict=True))
-        for future in dask_completed(futures):
-            yield _result_or_failure(future, by_future[future])
+        store(execute_run(spec))
 
 
 def run_batch(
@@ -180,38 +101,61 @@ def run_batch(
     *,
     jobs: int | None = None,
     scheduler: str | None = None,
+    worker_wait_s: float = WORKER_WAIT_S,
     progress: TextIO | None = sys.stderr,
 ) -> BatchSummary:
-    """Run every run of ``scenario`` not yet done in ``out_dir`` (see the module docstring)."""
+    """Run every run of ``scenario`` not yet done in ``out_dir`` (see the module docstring).
+
+    Raises :class:`~._problems.InvalidInputError` before any run for a folder that is not
+    combistab's or not writable, a bad or unreachable scheduler, one without workers (after
+    ``worker_wait_s`` [s]) or with workers running other code.
+    """
     start = time.perf_counter()
+    if jobs is not None and jobs < 1:
+        raise ValueError(f"jobs must be >= 1, got {jobs}")
     out_dir = Path(out_dir)
-    runs_dir = out_dir / "runs"
-    runs_dir.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(scenario.source, out_dir / "scenario.toml")
-    shutil.copyfile(scenario.vehicle_path, out_dir / "vehicle.toml")
+    check_out_folder(out_dir)
     specs = scenario.runs()
     by_id = {s.run_id: s for s in specs}
     if len(by_id) != len(specs):  # load_scenario rejects repeated values; this is a bug guard
         raise RuntimeError(f"{scenario.source}: two runs share an identifier")
-    pending = [s for s in specs if stored_record(runs_dir, s) is None]
-    payloads = [asdict(s) for s in pending]
-    bar = Progress(len(pending), progress)
-    if progress is not None and len(pending) < len(specs):
-        print(f"{len(specs) - len(pending)} of {len(specs)} runs already done in {out_dir}", file=progress)
-    jobs = jobs or os.cpu_count() or 1
-    if scheduler:
-        outcomes = _dask(payloads, scheduler)
-    elif jobs == 1 or len(payloads) <= 1:
-        outcomes = _in_process(payloads)
-    else:
-        outcomes = _process_pool(payloads, min(jobs, len(payloads)))
-    for outcome in outcomes:
-        write_outcome(runs_dir, by_id[outcome.run_id], outcome)
-        bar.update(outcome)
+    with contextlib.ExitStack() as stack:
+        client = stack.enter_context(connect(scheduler, worker_wait_s=worker_wait_s)) if scheduler else None
+        runs_dir = prepare_folder(
+            out_dir, scenario_source=scenario.source, vehicle_path=scenario.vehicle_path, name=scenario.name
+        )
+        records: dict[str, dict[str, Any]] = {}
+        damaged = []
+        for spec in specs:
+            record, problem = stored_record(runs_dir, spec)
+            if record is not None:
+                records[spec.run_id] = record
+            elif problem is not None:
+                damaged.append(spec.run_id)
+                print(f"combistab: warning: {problem}; running {spec.run_id} again", file=sys.stderr)
+        pending = [s for s in specs if s.run_id not in records]
+        bar = Progress(len(pending), progress)
+        if progress is not None and len(pending) < len(specs):
+            print(
+                f"{len(specs) - len(pending)} of {len(specs)} runs already done in {out_dir}", file=progress
+            )
+
+        def store(outcome: RunOutcome) -> None:
+            records[outcome.run_id] = write_outcome(runs_dir, by_id[outcome.run_id], outcome)
+            bar.update(outcome)
+
+        payloads = [asdict(s) for s in pending]
+        jobs = jobs or os.cpu_count() or 1
+        if client is not None:
+            run_on_dask(client, payloads, str(out_dir.resolve()), store)
+        elif jobs == 1 or len(payloads) <= 1:
+            _in_process(payloads, store)
+        else:
+            run_in_pool(payloads, jobs, store)
     statuses: dict[str, int] = {}
     index = []
     for spec in specs:
-        record = json.loads((runs_dir / f"{spec.run_id}.json").read_text())
+        record = records[spec.run_id]
         statuses[record["status"]] = statuses.get(record["status"], 0) + 1
         index.append(
             {
@@ -222,7 +166,12 @@ def run_batch(
             }
         )
     summary = BatchSummary(
-        out_dir, len(specs), len(specs) - len(pending), statuses, time.perf_counter() - start
+        out_dir,
+        len(specs),
+        len(specs) - len(pending),
+        statuses,
+        time.perf_counter() - start,
+        tuple(damaged),
     )
     document = {
         "scenario": scenario.name,
@@ -234,7 +183,5 @@ def run_batch(
         "skipped": summary.skipped,
         "wall_seconds": summary.wall_seconds,
     }
-    _write_atomic(
-        out_dir / "batch.json", lambda temporary: temporary.write_text(json.dumps(document, indent=1))
-    )
+    write_text_atomic(out_dir / "batch.json", json_text(document))
     return summary

@@ -6,15 +6,17 @@ Exit codes: 0 success, 2 invalid input (the message only, no traceback), 1 inter
 from __future__ import annotations
 
 import argparse
-import json
+import math
 import sys
 import traceback
 from collections.abc import Sequence
 from importlib.metadata import PackageNotFoundError, version
 
 from ._bundled import bundled_vehicles
+from ._cli_arguments import finite_number, output_file, output_folder, state_values
 from ._cli_batch import EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, EXIT_INVALID_INPUT, EXIT_OK, add_batch_parsers
 from ._cli_cycles import add_cycles_parser
+from ._json_output import json_text, write_atomic
 from ._loads_report import loads_document, loads_table
 from ._problems import InputFileError, InvalidInputError
 from ._static_loads import static_loads
@@ -42,27 +44,36 @@ def _validate(args: argparse.Namespace) -> int:
 
 def _loads(args: argparse.Namespace) -> int:
     document = loads_document(load_vehicle(args.file))
-    print(json.dumps(document, indent=2) if args.json else loads_table(document))
+    print(json_text(document, indent=2) if args.json else loads_table(document))
     return EXIT_OK
 
 
-def _derive(args: argparse.Namespace) -> int:
+def _copy_following_umask(source, target) -> None:
+    """Copy ``source`` to ``target`` atomically with the mode a new file gets (0666 less the
+    umask; executable, e.g. a compiled model, where the umask allows), not the cache's mode."""
+    import os
     import shutil
+    import stat
+
+    write_atomic(target, lambda temporary: shutil.copyfile(source, temporary))
+    if os.stat(source).st_mode & 0o111:
+        mode = stat.S_IMODE(os.stat(target).st_mode)
+        os.chmod(target, mode | (mode & 0o444) >> 2)
+
+
+def _derive(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from combistab.derive import derive
 
+    default_out = Path("reports") / "derive" / f"{Path(args.file).stem}-order{args.order}"
+    out = output_folder("--out", args.out or str(default_out))
     vehicle = load_vehicle(args.file)
     derivation = derive(vehicle, order=args.order, use_cache=not args.no_cache)
-    out = (
-        Path(args.out)
-        if args.out
-        else Path("reports") / "derive" / f"{Path(args.file).stem}-order{args.order}"
-    )
     out.mkdir(parents=True, exist_ok=True)
     for path in sorted(derivation.directory.iterdir()):
         if path.is_file():
-            shutil.copy2(path, out / path.name)
+            _copy_following_umask(path, out / path.name)
     stats = derivation.stats
     summary = {
         "vehicle": vehicle.name,
@@ -85,7 +96,7 @@ def _derive(args: argparse.Namespace) -> int:
         },
     }
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(json_text(summary, indent=2))
         return EXIT_OK
     source = "loaded from the cache" if derivation.cache_hit else "derived"
     print(f"{vehicle.name}: order {args.order}, {source} in {derivation.seconds:.2f} s -> {out}/")
@@ -107,13 +118,22 @@ def _derive(args: argparse.Namespace) -> int:
 
 
 def _speed_range(text: str) -> tuple[float, float]:
+    """LOW:HIGH [m/s]: finite, 0 < LOW < HIGH, and no wider than the stability grid samples
+    (:func:`combistab.derive._linear_stability.check_speed_range`); else InvalidInputError."""
+    from combistab.derive._linear_stability import check_speed_range
+
     try:
         low, high = (float(x) for x in text.split(":"))
     except ValueError:
         raise InvalidInputError(f"--speed-range {text}: expected LOW:HIGH in m/s, e.g. 1:60") from None
+    if not (math.isfinite(low) and math.isfinite(high)):
+        raise InvalidInputError(f"--speed-range {text}: LOW and HIGH must be finite numbers")
     if not 0 < low < high:
         raise InvalidInputError(f"--speed-range {text}: need 0 < LOW < HIGH")
-    return low, high
+    try:
+        return check_speed_range((low, high))
+    except ValueError as error:
+        raise InvalidInputError(f"--speed-range {text}: {error}") from None
 
 
 def _prediction_lines(prediction) -> list[str]:
@@ -166,11 +186,14 @@ def _predict(args: argparse.Namespace) -> int:
 
     speed_range = _speed_range(args.speed_range)
     if args.sweep is None:
+        from combistab.engines._validity import prediction_validity, prediction_validity_lines
+
         prediction = predict(load_vehicle(args.file), order=args.order, speed_range_mps=speed_range)
+        validity = prediction_validity(prediction)
         print(
-            json.dumps(prediction.document(), indent=2)
+            json_text(prediction.document() | {"validity": validity}, indent=2)
             if args.json
-            else "\n".join(_prediction_lines(prediction))
+            else "\n".join(_prediction_lines(prediction) + prediction_validity_lines(validity))
         )
         return EXIT_OK
     key, values = parse_sweep(args.sweep)
@@ -192,7 +215,7 @@ def _predict(args: argparse.Namespace) -> int:
                 "K5": gh.K5,
             },
         }
-        print(json.dumps(document, indent=2))
+        print(json_text(document, indent=2))
         return EXIT_OK
     print(f"{points[0].prediction.vehicle}: stability boundary over {key} (order {args.order})")
     header = (
@@ -218,37 +241,49 @@ def _predict(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+SIMULATE_SAMPLE_STEP_S = 0.01
+"""Spacing of the samples ``simulate`` returns, records and prints [s]."""
+SIMULATE_SAMPLES = (10, 360_000)
+"""Fewest and most samples of one ``simulate`` run: at least a few, and at most one hour
+simulated (the arrays of a 3-unit run then take about 100 MB; 1e9 s asked for 745 GiB)."""
+
+
 def _disturbance(texts: list[str] | None, states: tuple[str, ...]):
     import numpy as np
 
     initial = np.zeros(len(states))
-    for text in texts or ["dphi_1=0.01"]:
-        name, _, value = text.partition("=")
-        if name not in states:
-            raise InvalidInputError(
-                f"--disturbance {text}: unknown state {name!r}; valid states: {', '.join(states)}"
-            )
-        try:
-            initial[states.index(name)] = float(value)
-        except ValueError:
-            raise InvalidInputError(
-                f"--disturbance {text}: expected STATE=NUMBER, e.g. dphi_1=0.01"
-            ) from None
+    # By default a kick of the first rate state that exists (dphi_1; r on a single unit).
+    default = f"{'dphi_1' if 'dphi_1' in states else 'r'}=0.01"
+    for name, value in state_values("--disturbance", texts or [default], states).items():
+        initial[states.index(name)] = value
     return initial
+
+
+def _simulate_duration(duration: float) -> float:
+    fewest, most = (n * SIMULATE_SAMPLE_STEP_S for n in SIMULATE_SAMPLES)
+    why = f"{SIMULATE_SAMPLES[0]} to {SIMULATE_SAMPLES[1]} samples {SIMULATE_SAMPLE_STEP_S:g} s apart"
+    return finite_number("--duration", duration, unit="s", at_least=fewest, at_most=most, why=why)
 
 
 def _simulate(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from combistab.engines._engine import state_names
+
+    # Every argument is checked before anything is built or run.
+    _engine_class(args.engine)
+    speed = finite_number("--speed", args.speed, unit="m/s", above=0.0)
+    duration = _simulate_duration(args.duration)
+    rrd = output_file("--rrd", args.rrd, sibling_suffix=".csv") if args.rrd else None
     vehicle = load_vehicle(args.file)
+    initial = _disturbance(args.disturbance, state_names(len(vehicle.units)))
     engine = _engine(args.engine, vehicle)
-    initial = _disturbance(args.disturbance, engine.state_names)
-    result = engine.run(args.speed, initial, args.duration)
+    result = engine.run(speed, initial, duration, sample_step=SIMULATE_SAMPLE_STEP_S)
     written = []
-    if args.rrd:
+    if rrd:
         from combistab.reports import write_run_recording
 
-        written = write_run_recording(vehicle, result, args.rrd, engine.vehicle_tyres())
+        written = write_run_recording(vehicle, result, rrd, engine.vehicle_tyres())
     peaks = {
         name: float(np.max(np.abs(result.state(name))))
         for name in engine.state_names
@@ -265,7 +300,7 @@ def _simulate(args: argparse.Namespace) -> int:
                 "written": [str(p) for p in written],
             }
         )
-        print(json.dumps(document))
+        print(json_text(document, indent=None))
     else:
         print(
             f"{vehicle.name}: {result.engine} at {result.speed_mps:g} m/s for {args.duration:g} s: "
@@ -301,26 +336,60 @@ def _engine(name: str, vehicle):
         raise InvalidInputError(f"--engine {name}: {error}") from None
 
 
-def _onset(args: argparse.Namespace) -> int:
-    from combistab.derive import predict
-    from combistab.engines import onset_speed
+def _search_budget(option: str, value: float) -> float:
+    return finite_number(option, value, unit="s", above=0.0)
 
-    vehicle = load_vehicle(args.file)
-    prediction = predict(vehicle, order=3)
-    predicted = prediction.critical.speed_mps
-    if predicted is None:
-        raise InvalidInputError(
-            f"{args.file}: no critical speed predicted in {prediction.critical.speed_range_mps} m/s"
+
+def _onset(args: argparse.Namespace) -> int:
+    from combistab.engines import SearchFailed
+
+    from ._onset_study import ONSET_DURATION_RANGE_S, OnsetNotApplicable, onset_study
+
+    _engine_class(args.engine)
+    budget = _search_budget("--budget", args.budget)
+    kick = finite_number("--kick", args.kick, unit="rad/s", above=0.0, at_most=1.0, why="a small disturbance")
+    low, high = ONSET_DURATION_RANGE_S
+    duration = (
+        None
+        if args.duration is None
+        else finite_number(
+            "--duration",
+            args.duration,
+            unit="s",
+            above=low,
+            at_most=high,
+            why="the first 10 s are a transient",
         )
-    onset = onset_speed(_engine(args.engine, vehicle), predicted)
-    document = {"vehicle": vehicle.name} | onset.document(predicted)
+    )
+    vehicle = load_vehicle(args.file)
+    try:
+        study = onset_study(vehicle, args.engine, kick=kick, duration_s=duration, budget_s=budget)
+    except OnsetNotApplicable as reason:
+        if not reason.stable:
+            raise InvalidInputError(str(reason)) from None
+        # Stability is the good outcome: nothing to look for is an answer, not an error.
+        print(
+            json_text({"vehicle": vehicle.name, "onset_speed_mps": None, "reason": str(reason)}, indent=2)
+            if args.json
+            else f"{vehicle.name}: {reason}"
+        )
+        return EXIT_OK
+    except SearchFailed as error:  # no answer: the message says what to change
+        print(f"{vehicle.name}: {args.engine} onset: no answer: {error}", file=sys.stderr)
+        return EXIT_INTERNAL_ERROR
+    onset, predicted = study.onset, study.predicted_speed_mps
+    document = {"vehicle": vehicle.name} | study.document()
     if args.json:
-        print(json.dumps(document, indent=2))
+        print(json_text(document, indent=2))
     else:
         print(
             f"{vehicle.name}: {onset.engine} onset at {onset.onset_speed_mps:.6f} "
             f"+- {onset.uncertainty_mps:.2g} m/s; "
-            f"predicted V_c = {predicted:.6f} m/s; relative difference {document['relative_difference']:+.2e}"
+            f"predicted V_c = {predicted:.6f} m/s ({study.instability}); "
+            f"relative difference {document['relative_difference']:+.2e}"
+        )
+        print(
+            f"  {onset.method} fit; kick {onset.kick_state} = {onset.kick:g}; runs of {onset.duration_s:g} s"
         )
         for v, s in onset.samples:
             print(f"  sigma({v:.6f} m/s) = {s:+.6e} 1/s")
@@ -330,16 +399,19 @@ def _onset(args: argparse.Namespace) -> int:
 def _fig5(args: argparse.Namespace) -> int:
     from ._fig5 import fig5, fig5_lines
 
-    vehicle = load_vehicle(args.file)
     engines = tuple(args.engines.split(","))
     for name in engines:
         _engine_class(name)
+    budget = _search_budget("--budget", args.budget)
+    vehicle = load_vehicle(args.file)
     try:
-        result = fig5(vehicle, lambda_mps=args.lambda_mps, engines=engines, duration_s=args.duration)
-    except ValueError as error:
+        result = fig5(
+            vehicle, lambda_mps=args.lambda_mps, engines=engines, duration_s=args.duration, budget_s=budget
+        )
+    except ValueError as error:  # Fig5NotApplicable among them: nothing to bisect
         raise InvalidInputError(str(error)) from None
     if args.json:
-        print(json.dumps(result.document(), indent=2))
+        print(json_text(result.document(), indent=2))
     else:
         print("\n".join(fig5_lines(result)))
     # A failed engine is recorded in the output; the exit code says that something failed.
@@ -410,12 +482,19 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("file", metavar="VEHICLE", help="vehicle file (TOML)")
     simulate.add_argument("--engine", default="native", help="engine name (default native)")
     simulate.add_argument("--speed", type=float, required=True, help="forward speed [m/s]")
-    simulate.add_argument("--duration", type=float, default=60.0, help="simulated time [s] (default 60)")
+    simulate.add_argument(
+        "--duration",
+        type=float,
+        default=60.0,
+        help=f"simulated time [s], {SIMULATE_SAMPLES[0] * SIMULATE_SAMPLE_STEP_S:g} to "
+        f"{SIMULATE_SAMPLES[1] * SIMULATE_SAMPLE_STEP_S:g} (default 60)",
+    )
     simulate.add_argument(
         "--disturbance",
         action="append",
         metavar="STATE=VALUE",
-        help="initial state value, repeatable (e.g. phi_1=0.05, dphi_1=0.01, v=0.1); default dphi_1=0.01",
+        help="initial state value, repeatable (e.g. phi_1=0.05, dphi_1=0.01, v=0.1); "
+        "default dphi_1=0.01 (r=0.01 on a single unit)",
     )
     simulate.add_argument("--json", action="store_true", help="print the run as JSON")
     simulate.add_argument(
@@ -426,6 +505,21 @@ def build_parser() -> argparse.ArgumentParser:
     onset = commands.add_parser("onset", help="simulated onset speed (growth rate of small disturbances = 0)")
     onset.add_argument("file", metavar="VEHICLE", help="vehicle file (TOML)")
     onset.add_argument("--engine", default="native", help="engine name (default native)")
+    onset.add_argument(
+        "--kick",
+        type=float,
+        default=1e-4,
+        help="initial value of the first rate state (dphi_1, or r) [rad/s] (default 1e-4)",
+    )
+    onset.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="length of each run [s] (default 60, longer for a slow flutter: 10 s + 8 periods)",
+    )
+    onset.add_argument(
+        "--budget", type=float, default=600.0, help="wall-clock budget of the whole search [s] (default 600)"
+    )
     onset.add_argument("--json", action="store_true", help="print the JSON document")
     onset.set_defaults(run=_onset)
 
@@ -442,6 +536,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="comma-separated engines (default native,exudyn,mujoco)",
     )
     figure5.add_argument("--duration", type=float, default=120.0, help="length of each run [s] (default 120)")
+    figure5.add_argument(
+        "--budget",
+        type=float,
+        default=900.0,
+        help="wall-clock budget of each engine's bisection and cases [s] (default 900)",
+    )
     figure5.add_argument("--json", action="store_true", help="print the JSON document")
     figure5.set_defaults(run=_fig5)
 

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
+from ._dask_backend import WORKER_WAIT_S
 from ._problems import InvalidInputError
 
 EXIT_OK, EXIT_INTERNAL_ERROR, EXIT_INVALID_INPUT, EXIT_CHECK_FAILED = 0, 1, 2, 3
@@ -23,18 +25,44 @@ def _scenario_path(text: str) -> Path:
     return bundled_scenario(text)
 
 
+def _jobs(text: str) -> int:
+    """``--jobs``: a whole number >= 1 (argparse reports anything else: exit 2, nothing created)."""
+    try:
+        jobs = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a whole number >= 1") from None
+    if jobs < 1:
+        raise argparse.ArgumentTypeError(f"{jobs}: must be >= 1")
+    return jobs
+
+
+def _seconds(text: str) -> float:
+    """A finite, positive duration [s]."""
+    try:
+        seconds = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a number of seconds") from None
+    if not (math.isfinite(seconds) and seconds > 0):
+        raise argparse.ArgumentTypeError(f"{text}: must be a finite number of seconds > 0")
+    return seconds
+
+
 def _run(args: argparse.Namespace) -> int:
     from combistab.reports import build_report
 
     from ._batch import run_batch
+    from ._dask_backend import scheduler_address
     from ._scenario import load_scenario
 
+    scheduler = scheduler_address(args.scheduler) if args.scheduler else None  # before any work
     scenario = load_scenario(_scenario_path(args.scenario))
     out_dir = Path(args.out) if args.out else Path("reports") / scenario.name
     runs = scenario.runs()
-    where = f"scheduler {args.scheduler}" if args.scheduler else f"{args.jobs or 'all'} local workers"
+    where = f"scheduler {scheduler}" if scheduler else f"{args.jobs or 'all'} local workers"
     print(f"{scenario.name}: {len(runs)} runs -> {out_dir} ({where})", file=sys.stderr)
-    summary = run_batch(scenario, out_dir, jobs=args.jobs, scheduler=args.scheduler)
+    summary = run_batch(
+        scenario, out_dir, jobs=args.jobs, scheduler=scheduler, worker_wait_s=args.worker_wait
+    )
     counts = ", ".join(f"{n} {status}" for status, n in sorted(summary.statuses.items()))
     print(
         f"{scenario.name}: {summary.total} runs ({summary.skipped} already done): {counts}; "
@@ -57,9 +85,23 @@ def _run(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from combistab.reports import build_report
 
+    from ._run_store import damaged_runs, is_batch_folder
+
     out_dir = Path(args.dir)
     if not (out_dir / "batch.json").exists():
+        if is_batch_folder(out_dir):  # marked, but its index was never written: interrupted
+            raise InvalidInputError(
+                f"{out_dir}: the batch did not finish (no batch.json); run it again with "
+                f"`combistab run SCENARIO --out {out_dir}` (it resumes), then report"
+            )
         raise InvalidInputError(f"{out_dir}: not a batch folder (no batch.json); run `combistab run` first")
+    problems = damaged_runs(out_dir)
+    if problems:  # reported, not rendered from: run the batch again to redo them
+        raise InvalidInputError(
+            "\n".join(problems)
+            + f"\n{out_dir}: {len(problems)} stored run(s) damaged or missing; run the batch again "
+            f"(`combistab run SCENARIO --out {out_dir}`) to redo them, then report"
+        )
     for path in build_report(out_dir, recording=not args.no_recording, report=True):
         print(f"wrote {path}")
     return EXIT_OK
@@ -98,8 +140,17 @@ def add_batch_parsers(commands) -> None:
     """Register ``run``, ``report`` and ``check`` on the CLI's subparsers."""
     run = commands.add_parser("run", help="run a scenario batch (in parallel, resumable), then its report")
     run.add_argument("scenario", metavar="SCENARIO", help="scenario file (TOML) or bundled scenario name")
-    run.add_argument("--jobs", type=int, help="local worker processes (default: the number of cores)")
-    run.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask distributed scheduler instead")
+    run.add_argument("--jobs", type=_jobs, help="local worker processes, >= 1 (default: the number of cores)")
+    run.add_argument(
+        "--scheduler", metavar="ADDRESS", help="run on a Dask distributed scheduler instead (tcp://HOST:PORT)"
+    )
+    run.add_argument(
+        "--worker-wait",
+        metavar="SECONDS",
+        type=_seconds,
+        default=WORKER_WAIT_S,
+        help=f"with --scheduler: how long to wait for a first worker (default {WORKER_WAIT_S:g} s)",
+    )
     run.add_argument("--out", metavar="DIR", help="output folder (default reports/<scenario name>)")
     run.set_defaults(run=_run)
 

@@ -4,18 +4,19 @@ branch with period, stability and amplitudes, folds), optionally checked by shoo
 Register with :func:`add_cycles_parser` on the CLI's subparsers. Exit codes are the CLI's: 0 when
 AUTO ran and exited 0 (and, with ``--shooting``, every shooting solve converged), 2 for invalid
 input (a bad vehicle file or ``--speed-range``), 1 when AUTO-07p is missing (the message says how
-to install it), when AUTO itself exited non-zero (the output is still printed) or a shooting solve
-failed.
+to install it), when AUTO itself exited non-zero or was killed at its output cap (the output is
+still printed, the reason in "branch end") or a shooting solve failed; 130 on Ctrl-C. AUTO's
+temporary folder is removed in every case unless ``--keep-auto-files``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 import numpy as np
 
+from ._json_output import json_text
 from ._vehicle_file import load_vehicle
 
 
@@ -40,6 +41,12 @@ def add_cycles_parser(commands) -> argparse.ArgumentParser:
         default=DEFAULT_AUTO_DIR,
         metavar="DIR",
         help=f"AUTO-07p's folder (default {DEFAULT_AUTO_DIR})",
+    )
+    cycles.add_argument(
+        "--keep-auto-files",
+        action="store_true",
+        help="keep AUTO's temporary working folder (model, constants, output; removed by default, "
+        "also after a failure or Ctrl-C) and print its path",
     )
     cycles.add_argument("--json", action="store_true", help="print the JSON document")
     cycles.set_defaults(run=run_cycles)
@@ -67,12 +74,21 @@ def run_cycles(args: argparse.Namespace) -> int:
 
     speed_range = _speed_range(args.speed_range)
     vehicle = load_vehicle(args.file)
+    if len(vehicle.units) < 2:  # a rigid vehicle: lateral/yaw modes only, no cycle to continue
+        from ._problems import InvalidInputError
+
+        raise InvalidInputError(
+            f"{args.file}: no Hopf point: a single unit has no articulation angle (its critical mode, if "
+            "any, is a divergence): nothing to continue"
+        )
     try:
         find_auto(args.auto_dir)
     except AutoNotInstalledError as error:
         print(f"combistab cycles: {error}", file=sys.stderr)
         return EXIT_INTERNAL_ERROR
-    result = continuation(vehicle, speed_range_mps=speed_range, auto_dir=args.auto_dir)
+    result = continuation(
+        vehicle, speed_range_mps=speed_range, auto_dir=args.auto_dir, keep_directory=args.keep_auto_files
+    )
     comparisons, shooting_error = (), None
     if args.shooting and result.branch is not None:
         try:
@@ -84,7 +100,7 @@ def run_cycles(args: argparse.Namespace) -> int:
         if args.shooting:
             document["shooting"] = [c.document() for c in comparisons]
             document["shooting_error"] = shooting_error
-        print(json.dumps(document, indent=2))
+        print(json_text(document, indent=2))
     else:
         lines = cycles_lines(result)
         if comparisons:
@@ -105,7 +121,9 @@ def cycles_lines(result, *, max_rows: int = 24) -> list[str]:
         f"(AUTO exit status {result.exit_status}; {result.wall_seconds:.2f} s, "
         f"of which compiling {result.compile_seconds:.2f} s)"
     ]
-    if not result.hopf_points:
+    if not result.hopf_points and result.runs and result.runs[0].exit_status != 0:
+        lines.append(f"  Hopf points unknown: {result.branch_end}")
+    elif not result.hopf_points:
         lines.append("  no Hopf point on the straight line in the speed range")
     for h in result.hopf_points:
         change = {"lost": "loses", "gained": "regains", "unchanged": "keeps"}[h.stability]
@@ -123,21 +141,46 @@ def cycles_lines(result, *, max_rows: int = 24) -> list[str]:
         header = f"    {'V m/s':>11} {'period s':>10} {'stable':>7}" + "".join(
             f" {name + ' rad':>16}" for name in result.unit_names
         )
-        lines.append(header)
+        lines.append(header + "  model's range")
         rows = sorted(set(np.linspace(0, n - 1, min(n, max_rows)).round().astype(int).tolist()))
+        inside = branch.within_range
         for k in rows:
             amplitudes = "".join(f" {branch.amplitude_rad[name][k]:16.6f}" for name in result.unit_names)
             lines.append(
                 f"    {branch.speed_mps[k]:11.6f} {branch.period_s[k]:10.6f} "
-                f"{'yes' if branch.stable[k] else 'no':>7}{amplitudes}"
+                f"{'yes' if branch.stable[k] else 'no':>7}{amplitudes}  "
+                + ("inside" if inside[k] else "OUTSIDE")
+            )
+        validity = result.validity()
+        if validity["points_outside_range"]:
+            limit = validity["articulation_limit_rad"]
+            why = [
+                f"articulation amplitude > {limit:.4g} rad ({np.degrees(limit):.0f} deg) on "
+                f"{validity['points_beyond_limit']} (up to {validity['max_articulation_rad']:.4g} rad)"
+            ]
+            if validity["slip_saturated"]:
+                why.append(
+                    f"tyre slip past saturation (K |tan alpha| up to {validity['max_slip_ratio']:.3g})"
+                )
+            if validity["drive_force_ok"] is False:
+                why.append(
+                    f"drive force up to {validity['max_drive_force_N'] / 1000:.4g} kN > "
+                    f"{validity['drive_force_limit_N'] / 1000:.4g} kN"
+                )
+            lines.append(
+                f"  WARNING: {validity['points_outside_range']} of {n} cycles "
+                f"({validity['stable_points_outside_range']} of them stable) are outside the model's range: "
+                + "; ".join(why)
+                + (f"; not checked: {validity['not_checked']}" if validity["not_checked"] else "")
             )
     if branch is not None and not result.folds:
         lines.append("  no fold of limit cycles on the branch")
     for f in result.folds:
         amplitudes = ", ".join(f"{name} {a:.6f} rad" for name, a in f.amplitude_rad.items())
+        outside = f.validity.text()
         lines.append(
             f"  fold of limit cycles (LP) at V_n = {f.speed_mps:.6f} m/s, "
-            f"period {f.period_s:.6f} s: {amplitudes}"
+            f"period {f.period_s:.6f} s: {amplitudes}" + (f"; {outside}" if outside else "")
         )
     for speed in result.unlocated_folds:
         lines.append(f"  WARNING: the branch turns near V = {speed:.6f} m/s without a fold located by AUTO")

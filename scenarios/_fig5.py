@@ -12,6 +12,13 @@ motion is stable but an unstable limit cycle surrounds it. For every engine:
 The thresholds are compared with the predicted unstable-cycle amplitude of phi_1 at order 3 and
 order 5 (:func:`combistab.derive.predict`), and with the amplitude of that cycle computed by
 shooting on the full nonlinear equations (the exact value the predictions approximate).
+
+Every search is bounded: each engine's bisection and cases share a wall-clock ``budget_s``
+(spent: that engine's status is ``timeout``, with the bracket reached), shooting gets at most
+``SHOOTING_BUDGET_S``, 90 degrees of articulation and 30 Newton steps ("no cycle found near ..."
+otherwise). An engine run that fails makes that engine's status ``failed`` (never a bracket); a
+vehicle without a subcritical Hopf point, or without a predicted cycle at V_c + lambda, raises
+:class:`Fig5NotApplicable`.
 """
 
 from __future__ import annotations
@@ -26,6 +33,19 @@ from ._vehicle import Vehicle
 
 if TYPE_CHECKING:
     from combistab.engines import Threshold
+
+FIG5_BUDGET_S = 900.0
+"""Default wall-clock budget [s] of each engine's bisection and cases (8-20 s on the bundled vehicles)."""
+
+SHOOTING_BUDGET_S = 120.0
+"""Wall-clock budget [s] of the shooting search for the exact cycle (1.5 s on the bundled vehicles)."""
+
+RUN_BUDGET_S = 300.0
+"""Wall-clock budget [s] of one engine run (a 120 s run takes 0.3-1 s on the bundled vehicles)."""
+
+
+class Fig5NotApplicable(ValueError):
+    """The study cannot apply to this vehicle or loading (no subcritical Hopf point, no cycle)."""
 
 
 @dataclass(frozen=True)
@@ -42,7 +62,11 @@ class Fig5Case:
 
 @dataclass(frozen=True)
 class Fig5Engine:
-    """One engine's threshold and cases; ``error`` is set (and the rest empty) if it failed."""
+    """One engine's threshold and cases; ``error`` is set (and the rest empty) if it failed.
+
+    ``status``: ``completed``, ``timeout`` (the budget was spent: the bracket reached and the
+    cases run so far are kept) or ``failed``.
+    """
 
     engine: str
     threshold: Threshold | None = None
@@ -50,6 +74,7 @@ class Fig5Engine:
     runs: dict = field(default_factory=dict, repr=False)
     wall_seconds: float = 0.0
     error: str | None = None
+    status: str = "completed"
 
 
 @dataclass(frozen=True)
@@ -70,45 +95,56 @@ class Fig5Result:
     def document(self) -> dict:
         """A JSON-ready summary (no time histories)."""
 
-        def relative(value):
-            return {
-                name: (value - truth) / truth if truth and value == value else None
-                for name, truth in (
-                    ("order3", self.predicted_order3_rad),
-                    ("order5", self.predicted_order5_rad),
-                    ("shooting", self.cycle_rad),
-                )
-            }
+        no_cycle = f"no unstable cycle at V = {self.speed_mps:.6g} m/s in this truncated form"
+        truths = {
+            "order3": (self.predicted_order3_rad, no_cycle),
+            "order5": (self.predicted_order5_rad, no_cycle),
+            "shooting": (self.cycle_rad, f"shooting failed: {self.cycle_error}"),
+        }
+
+        def number(entry: dict, key: str, value, reason: str) -> None:
+            """``key``: value, or null and ``key_reason`` where it is undefined."""
+            defined = value is not None and value == value
+            entry[key] = float(value) if defined else None
+            if not defined:
+                entry[f"{key}_reason"] = reason
 
         engines = []
         for e in self.engines:
-            entry = {"engine": e.engine, "error": e.error, "wall_seconds": e.wall_seconds}
+            entry = {"engine": e.engine, "status": e.status, "error": e.error, "wall_seconds": e.wall_seconds}
             if e.threshold is not None:
                 t = e.threshold
-                entry |= {
-                    "threshold_rad": t.threshold_rad,
-                    "decays_rad": t.decays_rad,
-                    "grows_rad": t.grows_rad,
-                    "converged": t.converged,
-                    "relative_difference": relative(t.threshold_rad),
-                    "bisection_runs": [vars(r) for r in t.runs],
-                    "cases": [vars(c) for c in e.cases],
-                }
+                entry["message"] = t.message
+                no_decay = f"no decaying start was found ({t.status}: {t.message})"
+                no_growth = f"no growing start was found ({t.status}: {t.message})"
+                number(entry, "threshold_rad", t.threshold_rad, "the bracket has an open end")
+                number(entry, "decays_rad", t.decays_rad, no_decay)
+                number(entry, "grows_rad", t.grows_rad, no_growth)
+                entry["converged"] = t.converged
+                entry["bisection_status"] = t.status
+                relative: dict = {}
+                for name, (truth, reason) in truths.items():
+                    value = (t.threshold_rad - truth) / truth if truth else None
+                    number(relative, name, value, reason if not truth else "the bracket has an open end")
+                entry["relative_difference"] = relative
+                entry["bisection_runs"] = [vars(r) for r in t.runs]
+                entry["cases"] = [vars(c) for c in e.cases]
             engines.append(entry)
-        return {
+        document = {
             "vehicle": self.vehicle,
             "critical_speed_mps": self.critical_speed_mps,
             "lambda_mps": self.lambda_mps,
             "speed_mps": self.speed_mps,
             "kind": self.kind,
-            "predicted_unstable_cycle_rad": {
-                "order3": self.predicted_order3_rad,
-                "order5": self.predicted_order5_rad,
-            },
-            "shooting_cycle_rad": self.cycle_rad,
-            "shooting_error": self.cycle_error,
-            "engines": engines,
         }
+        predicted: dict = {}
+        number(predicted, "order3", self.predicted_order3_rad, no_cycle)
+        number(predicted, "order5", self.predicted_order5_rad, no_cycle)
+        document["predicted_unstable_cycle_rad"] = predicted
+        number(document, "shooting_cycle_rad", self.cycle_rad, f"shooting failed: {self.cycle_error}")
+        document["shooting_error"] = self.cycle_error
+        document["engines"] = engines
+        return document
 
 
 def _unstable_cycle_amplitude(prediction, speed: float, name: str) -> float | None:
@@ -117,17 +153,42 @@ def _unstable_cycle_amplitude(prediction, speed: float, name: str) -> float | No
     return branches[0][name] if branches else None
 
 
-def _shooting_cycle(derivation, parameters, speed: float, guess_rad: float) -> float:
-    """phi_1 amplitude of the periodic orbit of the full equations nearest ``guess_rad``."""
+def _shooting_cycle(
+    derivation, parameters, speed: float, guess_rad: float, *, budget_s: float = SHOOTING_BUDGET_S
+) -> float:
+    """phi_1 amplitude of the periodic orbit of the full equations nearest ``guess_rad``.
+
+    Raises ShootingError "no cycle found near ..." when the bounded search ends without one.
+    """
     from combistab.derive import CompiledRHS, TruncatedSystem
-    from combistab.engines import critical_mode, periodic_orbit
+    from combistab.engines import ShootingError, articulation_bounds, critical_mode, periodic_orbit
 
     value, vector = critical_mode(TruncatedSystem(derivation, parameters).linear(speed))
     # y(t) = a Re(vector exp(i omega t)) crosses phi_1 = 0 upwards (the shooting section) at
     # omega t = -pi/2, where y = a Im(vector).
     start = guess_rad * np.imag(vector)
-    orbit = periodic_orbit(CompiledRHS(derivation).bound(speed, parameters), start, 2 * np.pi / value.imag)
-    return float(orbit.amplitude[0])
+    states = tuple(derivation.states)
+    try:
+        orbit = periodic_orbit(
+            CompiledRHS(derivation).bound(speed, parameters),
+            start,
+            2 * np.pi / value.imag,
+            bounds=articulation_bounds(len(states), sum(s.startswith("phi_") for s in states)),
+            budget_s=budget_s,
+            names=states,
+        )
+    except ShootingError as error:
+        raise ShootingError(
+            f"no cycle found near phi_1 = {guess_rad:.4g} rad at V = {speed:.6g} m/s: {error}"
+        ) from None
+    amplitude = float(orbit.amplitude[0])
+    if amplitude < 1e-3 * guess_rad:
+        # Newton fell onto the straight-line motion (the trivial orbit of a vanishing cycle).
+        raise ShootingError(
+            f"no cycle found near phi_1 = {guess_rad:.4g} rad at V = {speed:.6g} m/s: Newton converged "
+            f"to the straight-line motion (amplitude {amplitude:.2g} rad)"
+        )
+    return amplitude
 
 
 def fig5(
@@ -139,19 +200,47 @@ def fig5(
     rtol: float = 2e-3,
     small_fraction: float = 0.2,
     margin: float = 0.02,
+    budget_s: float = float("inf"),
 ) -> Fig5Result:
-    """Run the Fig. 5 study (see the module docstring); an engine that fails is recorded, not raised."""
+    """Run the Fig. 5 study (see the module docstring); an engine that fails is recorded, not raised.
+
+    ``budget_s`` [s]: the wall-clock budget of each engine's bisection and cases. Raises
+    :class:`Fig5NotApplicable` if the study cannot apply to the vehicle.
+    """
     from combistab.derive import TruncatedSystem, derive, predict, vehicle_parameter_vector
-    from combistab.engines import classify, critical_direction, disturbance_threshold, make_engine
+    from combistab.engines import (
+        Deadline,
+        Status,
+        classify,
+        critical_direction,
+        disturbance_threshold,
+        make_engine,
+    )
 
     if not lambda_mps < 0:
         raise ValueError(f"lambda must be < 0 m/s (the stable side of V_c), got {lambda_mps!r}")
+    Deadline(budget_s)  # checks it
+    if len(vehicle.units) < 2:
+        raise Fig5NotApplicable(
+            f"{vehicle.source}: Fig. 5 needs a subcritical Hopf point of an articulated vehicle: a single "
+            "unit has no articulation angle (no Hopf point): nothing to bisect"
+        )
     order3 = predict(vehicle, order=3)
     critical = order3.critical.speed_mps
     if critical is None or order3.kind != "subcritical":
-        raise ValueError(
-            f"{vehicle.source}: Fig. 5 needs a subcritical Hopf point; this vehicle's is "
-            f"{order3.kind or 'absent'} (no unstable cycle below V_c)"
+        low, high = order3.critical.speed_range_mps
+        if critical is None:
+            what = f"no Hopf point in {low:g} to {high:g} m/s"
+            if order3.critical.unstable_at_lowest_speed:
+                what += f" (unstable, {order3.critical.instability}, over the whole range)"
+        elif order3.critical.instability != "flutter":
+            kind = order3.critical.instability
+            what = f"no Hopf point: the instability at V_c = {critical:.6g} m/s is a {kind}"
+        else:
+            what = f"its Hopf point at V_c = {critical:.6g} m/s is {order3.kind}"
+        raise Fig5NotApplicable(
+            f"{vehicle.source}: Fig. 5 needs a subcritical Hopf point (an unstable cycle below V_c): "
+            f"{what}: nothing to bisect"
         )
     order5 = predict(vehicle, order=5)
     speed = critical + lambda_mps
@@ -163,23 +252,35 @@ def fig5(
     direction = critical_direction(TruncatedSystem(derivation, parameters).linear(speed))
     guess = predicted5 or predicted3
     if guess is None:
-        raise ValueError(
+        raise Fig5NotApplicable(
             f"{vehicle.source}: no unstable limit cycle is predicted at V = {speed:.6f} m/s "
             f"(lambda = {lambda_mps:g} m/s): nothing to start the bisection from"
         )
     try:
-        cycle, cycle_error = _shooting_cycle(derivation, parameters, speed, guess), None
+        cycle, cycle_error = (
+            _shooting_cycle(derivation, parameters, speed, guess, budget_s=min(budget_s, SHOOTING_BUDGET_S)),
+            None,
+        )
     except Exception as error:  # noqa: BLE001 - recorded in the result: the engines still run
         cycle, cycle_error = None, f"{type(error).__name__}: {error}"
 
     results = []
     for engine_name in engines:
         start = time.perf_counter()
+        deadline = Deadline(budget_s)
         try:
             engine = make_engine(engine_name, vehicle)
             threshold = disturbance_threshold(
-                engine, speed, direction, guess, duration_s=duration_s, rtol=rtol
+                engine,
+                speed,
+                direction,
+                guess,
+                duration_s=duration_s,
+                rtol=rtol,
+                budget_s=budget_s,
+                run_budget_s=RUN_BUDGET_S,
             )
+            status = "timeout" if threshold.status == "timeout" else "completed"
             cases, runs = [], {}
             width = threshold.relative_width if threshold.converged else margin
             # Without both ends of a bracket there is no threshold to run the cases around.
@@ -194,8 +295,14 @@ def fig5(
                 )
             ):
                 amplitude = factor * threshold.threshold_rad
-                run = engine.run(speed, amplitude * direction, duration_s)
-                outcome, when = classify(run, amplitude)
+                if deadline.spent():
+                    status = "timeout"
+                    break
+                budget = min(RUN_BUDGET_S, deadline.remaining())
+                run = engine.run(speed, amplitude * direction, duration_s, budget_s=budget)
+                outcome, when = classify(run, amplitude)  # raises on a failed run
+                if run.status is Status.TIMEOUT:
+                    status = "timeout"
                 cases.append(
                     Fig5Case(
                         label,
@@ -207,13 +314,16 @@ def fig5(
                     )
                 )
                 runs[label] = run
-            results.append(Fig5Engine(engine_name, threshold, cases, runs, time.perf_counter() - start))
+            results.append(
+                Fig5Engine(engine_name, threshold, cases, runs, time.perf_counter() - start, status=status)
+            )
         except Exception as error:  # noqa: BLE001 - one engine failing must not lose the others
             results.append(
                 Fig5Engine(
                     engine_name,
                     wall_seconds=time.perf_counter() - start,
                     error=f"{type(error).__name__}: {error}",
+                    status="failed",
                 )
             )
     return Fig5Result(
@@ -234,7 +344,7 @@ def fig5_lines(result: Fig5Result) -> list[str]:
     """The study as text: the predictions, then one block per engine."""
 
     def rad(value):
-        return "n/a" if value is None else f"{value:.6f} rad"
+        return "n/a" if value is None or value != value else f"{value:.6f} rad"
 
     lines = [
         f"{result.vehicle}: Fig. 5 cases at V = V_c {result.lambda_mps:+g} = {result.speed_mps:.6f} m/s "
@@ -254,12 +364,14 @@ def fig5_lines(result: Fig5Result) -> list[str]:
             continue
         t = e.threshold
         versus = ", ".join(
-            f"{name} {(t.threshold_rad - truth) / truth:+.2%}" for name, truth in truths if truth is not None
+            f"{name} {(t.threshold_rad - truth) / truth:+.2%}"
+            for name, truth in truths
+            if truth is not None and t.threshold_rad == t.threshold_rad
         )
-        state = "" if t.converged else " (NOT converged: see the runs in --json)"
+        state = "" if t.converged else f" (NOT converged, {t.status}: {t.message})"
         lines.append(
-            f"  {e.engine}: threshold {t.threshold_rad:.6f} rad "
-            f"in [{t.decays_rad:.6f}, {t.grows_rad:.6f}]{state}; vs {versus}; "
+            f"  {e.engine}: threshold {rad(t.threshold_rad)} "
+            f"in [{rad(t.decays_rad)}, {rad(t.grows_rad)}]{state}; vs {versus or 'n/a'}; "
             f"{len(t.runs)} bisection runs, {e.wall_seconds:.1f} s"
         )
         for c in e.cases:

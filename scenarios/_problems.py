@@ -68,6 +68,16 @@ def format_value(value: Any, *, limit: int = 60) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
+_TOML_ESCAPES = {"\\": "\\\\", '"': '\\"', "\t": "\\t", "\n": "\\n", "\r": "\\r"}
+"""How a TOML basic string writes these characters; other unprintable ones become \\uXXXX."""
+
+
+def _escaped(character: str) -> str:
+    if character in _TOML_ESCAPES:
+        return _TOML_ESCAPES[character]
+    return character if character.isprintable() else f"\\u{ord(character):04X}"
+
+
 def _as_toml(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
@@ -78,7 +88,7 @@ def _as_toml(value: Any) -> str:
             return "inf" if value > 0 else "-inf"
         return repr(value)
     if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return '"' + "".join(_escaped(c) for c in value) + '"'
     if isinstance(value, Mapping):
         return "{ " + ", ".join(f"{k} = {_as_toml(v)}" for k, v in value.items()) + " }"
     if isinstance(value, (list, tuple)):

@@ -9,12 +9,18 @@ result (status ``diverged`` / ``timeout``), not a failure.
 
 from __future__ import annotations
 
+import contextlib
+import tempfile
 import time
 import traceback
+from collections.abc import Iterator
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from ._scenario import text_digest
 
 BRANCH_SPEED_SPAN_MPS = 8.0
 """Predicted amplitude branches are sampled over V_c -+ this span [m/s]."""
@@ -46,21 +52,43 @@ class RunOutcome:
     wall_seconds: float = 0.0
 
 
-def _vehicle(spec: dict[str, Any]):
-    from ._vehicle_file import load_vehicle
+class ShippedInputError(Exception):
+    """The vehicle text that came with a run does not match its digest (damaged in transit)."""
 
-    return load_vehicle(spec["vehicle_path"], overrides=spec["parameters"]["loading"] or None)
+
+def _vehicle(spec: dict[str, Any]):
+    """The run's vehicle, from the text shipped in the spec (never from this machine's disk)."""
+    from ._vehicle_file import load_vehicle_text
+
+    text, source = spec["vehicle_text"], spec["vehicle_path"]
+    if text_digest(text) != spec["vehicle_digest"]:
+        raise ShippedInputError(
+            f"{source}: the shipped vehicle text has digest {text_digest(text)}, "
+            f"the client's file {spec['vehicle_digest']}"
+        )
+    return load_vehicle_text(text, source=source, overrides=spec["parameters"]["loading"] or None)
+
+
+@contextlib.contextmanager
+def _vehicle_file(spec: dict[str, Any]) -> Iterator[Path]:
+    """The shipped vehicle text as a private temporary file, for APIs that read a path."""
+    with tempfile.TemporaryDirectory(prefix="combistab-vehicle-") as folder:
+        path = Path(folder) / Path(spec["vehicle_path"]).name
+        path.write_text(spec["vehicle_text"])
+        yield path
 
 
 def _predict(spec, vehicle) -> tuple[str, dict, dict]:
     from combistab.derive import TruncatedSystem, derive, predict, vehicle_parameter_vector
+    from combistab.engines._validity import prediction_validity
 
     parameters = spec["parameters"]
     speed_range = tuple(parameters["speed_range_mps"])
     documents, arrays = {}, {}
     for order in parameters["orders"]:
         prediction = predict(vehicle, order=order, speed_range_mps=speed_range)
-        document = prediction.document()
+        # Where the predicted cycles leave the model's range (the articulation limit), and the fold's flags.
+        document = prediction.document() | {"validity": prediction_validity(prediction)}
         critical = prediction.critical.speed_mps
         if critical is not None and prediction.normal_form is not None:
             speeds = np.linspace(
@@ -144,30 +172,52 @@ def _predicted_envelope(vehicle, speed: float, initial: np.ndarray, times: np.nd
 
 
 def _onset(spec, vehicle) -> tuple[str, dict, dict]:
-    from combistab.derive import predict
-    from combistab.engines import make_engine, onset_speed
+    """The onset search; no V_c: not applicable; budget spent: ``timeout``; a failed run raises."""
+    from combistab.engines import SearchTimeout
 
-    predicted = predict(vehicle, order=3).critical.speed_mps
-    if predicted is None:
-        raise ValueError("no critical speed is predicted, so there is no onset to look for")
-    onset = onset_speed(make_engine(spec["parameters"]["engine"], vehicle), predicted)
-    document = onset.document(predicted)
-    return "completed", document, {}
+    from ._onset_study import OnsetNotApplicable, onset_study
+
+    p = spec["parameters"]
+    try:
+        study = onset_study(
+            vehicle, p["engine"], kick=p["kick"], duration_s=p["duration_s"], budget_s=p["budget_s"]
+        )
+    except OnsetNotApplicable as reason:
+        raise NotApplicable(str(reason)) from None
+    except SearchTimeout as error:  # a result (kept on resume): a larger budget_s is another run
+        return "timeout", {"reason": str(error)}, {}
+    return "completed", study.document(), {}
 
 
 def _fig5(spec, vehicle) -> tuple[str, dict, dict]:
-    from ._fig5 import fig5
+    from ._fig5 import Fig5NotApplicable, fig5
 
     p = spec["parameters"]
-    study = fig5(vehicle, lambda_mps=p["lambda_mps"], engines=(p["engine"],), duration_s=p["duration_s"])
+    try:
+        study = fig5(
+            vehicle,
+            lambda_mps=p["lambda_mps"],
+            engines=(p["engine"],),
+            duration_s=p["duration_s"],
+            budget_s=p["budget_s"],
+        )
+    except Fig5NotApplicable as reason:
+        raise NotApplicable(str(reason)) from None
     engine = study.engines[0]
-    if engine.error is not None:
+    if engine.error is not None:  # an engine failure inside the search: failed, retried next time
         raise RuntimeError(engine.error)
     arrays = {}
     for label, run in engine.runs.items():
         arrays[f"case_{label}_t"] = run.t
         arrays[f"case_{label}_x"] = run.x
-    return "completed", study.document(), arrays
+    document = study.document()
+    if engine.status == "timeout":  # a result with the bracket reached (kept; a larger budget_s reruns)
+        document["reason"] = (
+            engine.threshold.message
+            if engine.threshold.status == "timeout"
+            else f"the wall-clock budget of {p['budget_s']:g} s was spent while running the cases"
+        )
+    return engine.status, document, arrays
 
 
 def _cycles(spec, vehicle) -> tuple[str, dict, dict]:
@@ -177,7 +227,20 @@ def _cycles(spec, vehicle) -> tuple[str, dict, dict]:
     speed_range = spec["parameters"]["speed_range_mps"]
     options = {"speed_range_mps": tuple(speed_range)} if speed_range else {}
     # Exact cycles (AUTO's labelled solutions) where the report compares them with the normal form.
-    critical = predict(vehicle, order=3).critical.speed_mps
+    prediction = predict(vehicle, order=3, **options).critical
+    critical = prediction.speed_mps
+    if critical is None or prediction.instability != "flutter":
+        low, high = prediction.speed_range_mps
+        what = (
+            "stable"
+            if critical is None and not prediction.unstable_at_lowest_speed
+            else (
+                f"{prediction.instability} at V_c = {critical:.6g} m/s"
+                if critical is not None
+                else f"unstable ({prediction.instability}) throughout"
+            )
+        )
+        raise NotApplicable(f"no Hopf point in {low:g} to {high:g} m/s ({what}): nothing to continue")
     if critical is not None:
         low, high = speed_range or (1.0, 60.0)
         options["labelled_speeds_mps"] = tuple(
@@ -185,17 +248,21 @@ def _cycles(spec, vehicle) -> tuple[str, dict, dict]:
         )
     result = continuation(vehicle, **options)
     if result.exit_status != 0:  # a failed run: the batch retries it
-        raise RuntimeError(f"AUTO-07p exited with status {result.exit_status} (see its working directory)")
+        raise RuntimeError(f"AUTO-07p exited with status {result.exit_status}: {result.branch_end}")
     return "completed", result.document(), {}
 
 
 def _generalized_hopf(spec, vehicle) -> tuple[str, dict, dict]:
     """Predicted generalized-Hopf points (K3 = 0) over the loading values, and AUTO's nearest one."""
+    with _vehicle_file(spec) as path:  # both APIs read a vehicle file: the shipped text's
+        return _generalized_hopf_of_file(path, spec["parameters"])
+
+
+def _generalized_hopf_of_file(path: Path, p: dict[str, Any]) -> tuple[str, dict, dict]:
     from combistab.derive import LoadingSweep
 
-    p = spec["parameters"]
     values = sorted(p["values"])
-    sweep = LoadingSweep(spec["vehicle_path"], p["key"], order=5)
+    sweep = LoadingSweep(path, p["key"], order=5)
     points = sweep.sweep(values)
     predicted = []
     for left, right in zip(points, points[1:], strict=False):
@@ -218,7 +285,7 @@ def _generalized_hopf(spec, vehicle) -> tuple[str, dict, dict]:
     if p["auto"]:
         from combistab.engines import generalized_hopf
 
-        result = generalized_hopf(spec["vehicle_path"], p["key"], (values[0], values[-1]), start=p["start"])
+        result = generalized_hopf(path, p["key"], (values[0], values[-1]), start=p["start"])
         if result.exit_status != 0:
             raise RuntimeError(
                 f"AUTO-07p exited with status {result.exit_status} (see its working directory)"
@@ -238,7 +305,7 @@ EXECUTORS = {
 
 
 def execute_run(spec: dict[str, Any]) -> RunOutcome:
-    """Run one batch run (a RunSpec as a dict: study, run_id, parameters, vehicle_path)."""
+    """Run one batch run (a RunSpec as a dict: study, run_id, parameters, the vehicle's text)."""
     start = time.perf_counter()
     try:
         vehicle = _vehicle(spec)

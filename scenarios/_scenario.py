@@ -24,9 +24,12 @@ import hashlib
 import json
 import math
 from dataclasses import dataclass, field
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
+from ._fig5 import FIG5_BUDGET_S
+from ._onset_study import ONSET_BUDGET_S, ONSET_DURATION_RANGE_S
 from ._problems import InputFileError, InvalidInputError, Problem
 from ._table_reader import TableReader, read_toml_file
 
@@ -50,9 +53,13 @@ class RunSpec:
     """One run of a batch: a study, its parameters (JSON-ready) and a stable identifier.
 
     ``parameters`` holds everything the run needs besides the vehicle file: the loading
-    override (``{"key": value}`` or empty), engine, speed, disturbance, durations. ``run_id`` is
-    readable and unique within the batch; ``digest`` changes whenever anything the result
-    depends on changes (so a resumed batch never reuses a stale result).
+    override (``{"key": value}`` or empty), engine, speed, disturbance, durations. The vehicle
+    file travels with the run as ``vehicle_text`` (a worker never reads the client's disk;
+    ``vehicle_path`` only names it in messages), checked on arrival against ``vehicle_digest``
+    (sha256 of its bytes, 16 hex digits). ``run_id`` is readable and unique within the batch;
+    ``digest`` changes whenever anything the result depends on changes (so a resumed batch
+    never reuses a stale result). ``version`` and ``code_digest`` are the client's (see
+    :func:`code_identity`): a worker running other code refuses the run.
     """
 
     study: str
@@ -61,6 +68,8 @@ class RunSpec:
     vehicle_path: str
     vehicle_digest: str
     code_digest: str = ""
+    vehicle_text: str = ""
+    version: str = ""
 
     @property
     def digest(self) -> str:
@@ -84,6 +93,24 @@ def code_digest() -> str:
     return digest.hexdigest()[:16]
 
 
+def text_digest(text: str) -> str:
+    """sha256 of ``text`` as UTF-8 (16 hex digits): a vehicle file's digest, shipped or on disk."""
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+
+
+def package_version() -> str:
+    """The installed combistab version ("unknown" in a source tree that is not installed)."""
+    try:
+        return version("combistab")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def code_identity() -> dict[str, str]:
+    """What a worker must share with the client: combistab ``version`` and ``code_digest``."""
+    return {"version": package_version(), "code_digest": code_digest()}
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A parsed, validated scenario file."""
@@ -101,8 +128,10 @@ class Scenario:
 
     def runs(self) -> list[RunSpec]:
         """Every run of the batch, in a fixed order (study, loading, engine, speed, disturbance)."""
-        digest = hashlib.sha256(self.vehicle_path.read_bytes()).hexdigest()[:16]
-        code = code_digest()
+        # Bytes decoded without newline translation, so the digest is that of the file itself.
+        vehicle_text = self.vehicle_path.read_bytes().decode("utf-8")
+        digest = text_digest(vehicle_text)
+        code, release = code_digest(), package_version()
         loadings: list[dict[str, float]] = (
             [{self.vary_key: v} for v in self.vary_values] if self.vary_key else [{}]
         )
@@ -110,7 +139,8 @@ class Scenario:
 
         def add(study: str, parameters: dict[str, Any], label: list[str]) -> None:
             run_id = "__".join([study, *label]).replace("/", "_").replace(" ", "")
-            specs.append(RunSpec(study, run_id, parameters, str(self.vehicle_path), digest, code))
+            path = str(self.vehicle_path)
+            specs.append(RunSpec(study, run_id, parameters, path, digest, code, vehicle_text, release))
 
         for loading in loadings:
             load_label = [f"{k}={_label_number(v)}" for k, v in loading.items()]
@@ -138,7 +168,14 @@ class Scenario:
             study = self.studies.get("onset")
             if study is not None:
                 for engine in study["engines"]:
-                    add("onset", {"loading": loading, "engine": engine}, [*load_label, engine])
+                    parameters = {
+                        "loading": loading,
+                        "engine": engine,
+                        "kick": study["kick"],
+                        "duration_s": study["duration_s"],
+                        "budget_s": study["budget_s"],
+                    }
+                    add("onset", parameters, [*load_label, engine])
             study = self.studies.get("fig5")
             if study is not None:
                 for engine in study["engines"]:
@@ -148,6 +185,7 @@ class Scenario:
                             "engine": engine,
                             "lambda_mps": lam,
                             "duration_s": study["duration_s"],
+                            "budget_s": study["budget_s"],
                         }
                         add("fig5", parameters, [*load_label, engine, f"lambda={_label_number(lam)}"])
             study = self.studies.get("cycles")
@@ -158,6 +196,24 @@ class Scenario:
             parameters = {"loading": {}, "key": self.vary_key, "values": list(self.vary_values), **study}
             add("generalized_hopf", parameters, [])
         return specs
+
+
+NAME_MAX_CHARACTERS = 100
+"""A scenario name becomes file names (``<name>.rrd``, ``reports/<name>``): kept well below the
+255-byte limit of common file systems, with room for suffixes."""
+
+
+def _file_name_rule(name: str) -> str | None:
+    """Why ``name`` cannot be a plain file name, or None: no folder, no escape, no control bytes."""
+    if len(name) > NAME_MAX_CHARACTERS:
+        return f"must be at most {NAME_MAX_CHARACTERS} characters (it names files), not {len(name)}"
+    if any(ord(c) < 32 or ord(c) == 127 for c in name):
+        return "must be a plain file name: no NUL or other control characters"
+    if "/" in name or "\\" in name:
+        return "must be a plain file name: no path separators (/ or \\)"
+    if ".." in name or name.strip() in ("", "."):
+        return 'must be a plain file name: not ".", and no ".."'
+    return None
 
 
 def _label_number(value: float) -> str:
@@ -299,10 +355,23 @@ def _read_study(name: str, reader: TableReader) -> tuple[dict[str, Any], bool]:
         study["engines"] = _engines(reader)
         study["speeds_mps"] = _list_or_range(reader, "speeds_mps", "speed_range", above=0.0)
         study["disturbances"] = _disturbances(reader)
+        # The default kick is the first rate state the vehicle has (r on a single unit): resolved
+        # in _check_vehicle, where the vehicle is known.
+        study["default_disturbance"] = not reader.has("disturbances")
         study["duration_s"] = reader.number("duration_s", optional=True, above=0.0) or 60.0
         study["budget_s"] = reader.number("budget_s", optional=True, above=0.0) or 300.0
     elif name == "onset":
         study["engines"] = _engines(reader)
+        kick = reader.number("kick", optional=True, above=0.0, why="a kick of the first rate state [rad/s]")
+        if kick is not None and kick > 1.0:
+            reader.report("kick", kick, "must be at most 1 rad/s (a small disturbance)")
+        study["kick"] = kick or 1e-4
+        low, high = ONSET_DURATION_RANGE_S
+        duration = reader.number("duration_s", optional=True, above=low, why="the first 10 s are a transient")
+        if duration is not None and duration > high:
+            reader.report("duration_s", duration, f"must be at most {high:g} s (an hour simulated)")
+        study["duration_s"] = duration  # None: chosen from the critical mode (60 s, or 8 periods)
+        study["budget_s"] = reader.number("budget_s", optional=True, above=0.0) or ONSET_BUDGET_S
     elif name == "fig5":
         study["engines"] = _engines(reader)
         lambdas = _number_list(reader, "lambdas_mps")
@@ -321,6 +390,7 @@ def _read_study(name: str, reader: TableReader) -> tuple[dict[str, Any], bool]:
             )
             or 120.0
         )
+        study["budget_s"] = reader.number("budget_s", optional=True, above=0.0) or FIG5_BUDGET_S
     elif name == "generalized_hopf":
         study["start"] = reader.number("start", optional=True)
         auto = reader.boolean("auto", optional=True)
@@ -340,8 +410,13 @@ def load_scenario(path: str | Path) -> Scenario:
     document = read_toml_file(path)
     problems: list[Problem] = []
     top = TableReader(document, "", problems)
-    name = top.string("name", optional=True) or path.stem
-    description = top.string("description", optional=True) or ""
+    name = top.string("name", optional=True)
+    if name is not None:
+        rule = _file_name_rule(name)
+        if rule:
+            top.report("name", name, rule)
+    name = name or path.stem
+    description = top.string("description", optional=True, free_text=True) or ""
     vehicle_text = top.string("vehicle")
     vehicle_path = None
     if vehicle_text is not None:
@@ -440,7 +515,10 @@ def _check_vehicle(vehicle_path: Path, studies: dict, problems: list[Problem]) -
             problems.append(Problem("vehicle", f"{error.source}: {p.key}: {p.value}", p.rule))
         return
     n_articulations = len(vehicle.units) - 1
-    for k, disturbance in enumerate(studies.get("simulate", {}).get("disturbances") or []):
+    simulate = studies.get("simulate", {})
+    if n_articulations == 0 and simulate.get("default_disturbance"):
+        simulate["disturbances"] = [{"r": 0.01}]
+    for k, disturbance in enumerate(simulate.get("disturbances") or []):
         for state in disturbance:
             index = state.removeprefix("d").removeprefix("phi_")
             if state.startswith(STATE_PREFIXES) and not 1 <= int(index) <= n_articulations:
@@ -448,7 +526,9 @@ def _check_vehicle(vehicle_path: Path, studies: dict, problems: list[Problem]) -
                     Problem(
                         f"simulate.disturbances[{k}].{state}",
                         format(disturbance[state], "g"),
-                        f"{vehicle.name} has articulation angles "
+                        f"{vehicle.name} is a single unit: no articulation angles (its states are v, r)"
+                        if n_articulations == 0
+                        else f"{vehicle.name} has articulation angles "
                         + ("phi_1 only" if n_articulations == 1 else f"phi_1..phi_{n_articulations} only"),
                     )
                 )

@@ -11,7 +11,9 @@ Nothing is filled in silently: an optional key that is absent reads as ``None``.
 from __future__ import annotations
 
 import math
+import sys
 import tomllib
+import unicodedata
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -22,26 +24,53 @@ DOCUMENT = "(document)"
 """The key path used for problems with a file as a whole (unreadable, not TOML)."""
 
 
+MAX_EXACT_INTEGER = 2**53
+"""Integers beyond this lose digits as floats (the numbers the models compute with)."""
+
+FREE_TEXT_CONTROLS = "\t\n\r"
+"""The control characters a free-text string (a description) may contain."""
+
+BYTE_ORDER_MARK = "\ufeff"
+"""What some editors put at the start of a UTF-8 file; TOML does not allow it, so it is dropped
+before parsing (the rest of the file is read as written)."""
+
+
 def read_toml_file(path: str | Path) -> dict[str, Any]:
-    """Parse a TOML file; an unreadable or malformed file raises :class:`InputFileError`."""
+    """Parse a TOML file (a leading UTF-8 byte-order mark is ignored).
+
+    A file that cannot be read, is not UTF-8 or is not TOML raises :class:`InputFileError` with
+    one problem naming the file and the reason.
+    """
     source = str(path)
     try:
         with open(path, "rb") as stream:
-            return tomllib.load(stream)
+            data = stream.read()
     except OSError as error:
         reason = error.strerror or str(error)
         raise InputFileError(
             source, [Problem(DOCUMENT, "(unreadable)", f"cannot read the file: {reason}")]
         ) from None
+    try:
+        text = data.decode("utf-8")
     except UnicodeDecodeError as error:
         raise InputFileError(
             source,
             [
                 Problem(
-                    DOCUMENT, "(not UTF-8)", f"cannot decode the file: {error.reason} at byte {error.start}"
+                    DOCUMENT,
+                    "(not UTF-8)",
+                    f"cannot decode the file as UTF-8: {error.reason} at byte {error.start}",
                 )
             ],
         ) from None
+    return read_toml_text(text, source=source)
+
+
+def read_toml_text(text: str, *, source: str) -> dict[str, Any]:
+    """Parse TOML ``text`` (e.g. a file's text shipped elsewhere; a leading byte-order mark is
+    ignored); malformed text raises :class:`InputFileError` naming ``source``."""
+    try:
+        return tomllib.loads(text.removeprefix(BYTE_ORDER_MARK))
     except tomllib.TOMLDecodeError as error:
         raise InputFileError(source, [Problem(DOCUMENT, "(not TOML)", f"invalid TOML: {error}")]) from None
 
@@ -114,7 +143,12 @@ class TableReader:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             self.report(name, value, f"must be a number, not {toml_type_name(value)}")
             return None
-        number = float(value)
+        try:
+            number = float(value)
+        except OverflowError:  # an integer beyond the float range
+            largest = sys.float_info.max
+            self.report(name, value, f"must be at most {largest:.1e} in magnitude (the float range)")
+            return None
         if not math.isfinite(number):
             self.report(name, value, "must be finite")
             return None
@@ -138,6 +172,9 @@ class TableReader:
         if isinstance(value, bool) or not isinstance(value, int):
             self.report(name, value, f"must be an integer, not {toml_type_name(value)}")
             return None
+        if abs(value) > MAX_EXACT_INTEGER:
+            self.report(name, value, f"must be at most {MAX_EXACT_INTEGER} in magnitude (exact as a float)")
+            return None
         return value
 
     def string(
@@ -148,13 +185,24 @@ class TableReader:
         choices: Iterable[str] | None = None,
         what: str = "value",
         allow_empty: bool = False,
+        free_text: bool = False,
     ) -> str | None:
-        """A string, non-empty unless ``allow_empty``; with ``choices``, one of them (listed)."""
+        """A string, non-empty unless ``allow_empty``; with ``choices``, one of them (listed).
+
+        No control characters (NUL, escape, ...: a name ends up in XML models, file and entity
+        paths); ``free_text`` allows tab and line breaks.
+        """
         value = self._fetch(name, optional)
         if value is None:
             return None
         if not isinstance(value, str):
             self.report(name, value, f"must be a string, not {toml_type_name(value)}")
+            return None
+        allowed = FREE_TEXT_CONTROLS if free_text else ""
+        control = next((c for c in value if unicodedata.category(c) == "Cc" and c not in allowed), None)
+        if control is not None:
+            where = "only tab and line breaks allowed" if free_text else "none allowed"
+            self.report(name, value, f"must not contain control characters ({control!r}; {where})")
             return None
         if choices is not None:
             valid = sorted(choices)

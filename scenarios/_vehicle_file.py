@@ -25,7 +25,7 @@ from combistab.engines import TYRE_MODELS
 from ._key_paths import with_value
 from ._problems import MISSING, InputFileError, Problem
 from ._static_loads import solve_chain
-from ._table_reader import TableReader, read_toml_file
+from ._table_reader import TableReader, read_toml_file, read_toml_text
 from ._tyre_laws import STIFFNESS_LAWS, LinearFriction, law_keys
 from ._vehicle import Axle, TyreSpec, Unit, Vehicle
 from ._wheels import wheels_at_loads
@@ -48,6 +48,15 @@ def load_vehicle(path: str | Path, *, overrides: Mapping[str, float] | None = No
     for key, value in (overrides or {}).items():
         document = with_value(document, key, value, source=str(path))
     return vehicle_from_mapping(document, source=str(path))
+
+
+def load_vehicle_text(text: str, *, source: str, overrides: Mapping[str, float] | None = None) -> Vehicle:
+    """:func:`load_vehicle` on a vehicle file's ``text`` (e.g. shipped to a worker); ``source``
+    (the original path) names it in every problem and in ``Vehicle.source``."""
+    document = read_toml_text(text, source=source)
+    for key, value in (overrides or {}).items():
+        document = with_value(document, key, value, source=source)
+    return vehicle_from_mapping(document, source=source)
 
 
 def vehicle_from_mapping(data: Mapping[str, Any], *, source: str = "<vehicle>") -> Vehicle:
@@ -82,7 +91,7 @@ def _check_balance_and_tyres(
 def _read_vehicle(doc: TableReader, source: str) -> tuple[Vehicle | None, TyreSpec | None, list[Unit | None]]:
     """The vehicle (None if anything is wrong), and the default tyre and units that parsed."""
     name = doc.string("name")
-    description = doc.string("description", optional=True, allow_empty=True)
+    description = doc.string("description", optional=True, allow_empty=True, free_text=True)
     tyre_table = doc.table("tyre")
     tyre = _read_tyre(tyre_table) if tyre_table else None
     unit_tables = doc.tables("units")

@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -121,18 +120,7 @@ def test_chebyshev_curve_converges_geometrically():
     assert errors[1] < 1e-3 * errors[0] and errors[2] < 1e-3 * errors[1]
 
 
-@requires_auto
-def test_a_model_that_does_not_compile_keeps_its_folder():
-    import shutil
-
-    from combistab.engines._auto import AutoError, AutoWorkspace
-
-    broken = "#define COMBISTAB_N_STATES 2\n#define COMBISTAB_N_PARAMETERS 1\nvoid combistab_rhs(oops\n"
-    with pytest.raises(AutoError, match=r"failed \(exit 1\) in /\S*combistab-auto-") as error:
-        AutoWorkspace(broken, 2, np.zeros(1), start_speed=1.0)
-    folder = str(error.value).split(" in ", 1)[1].split(":", 1)[0]
-    assert (Path(folder) / "combistab.c").is_file()  # kept for inspection, with the model file
-    shutil.rmtree(folder)
+# A model that does not compile: tests/test_faults_validity.py (its folder is removed unless kept).
 
 
 # -- the Bautin normal form ----------------------------------------------------------------------

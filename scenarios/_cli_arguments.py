@@ -1,0 +1,112 @@
+"""Checks of command-line arguments, made before a command does any work.
+
+Each check names the option, the value as given and the rule, and raises
+:class:`~combistab.scenarios._problems.InvalidInputError` (the CLI prints it and exits 2).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+from ._problems import InvalidInputError
+
+
+def finite_number(
+    option: str,
+    value: float,
+    *,
+    unit: str,
+    above: float | None = None,
+    at_least: float | None = None,
+    at_most: float | None = None,
+    why: str = "",
+) -> float:
+    """``value`` if it is finite and within the bounds (``above`` exclusive, the others inclusive)."""
+    suffix = f" ({why})" if why else ""
+    if not math.isfinite(value):
+        raise InvalidInputError(f"{option} {value:g}: must be a finite number (in {unit})")
+    if above is not None and not value > above:
+        raise InvalidInputError(f"{option} {value:g}: must be > {above:g} {unit}{suffix}")
+    if at_least is not None and not value >= at_least:
+        raise InvalidInputError(f"{option} {value:g}: must be >= {at_least:g} {unit}{suffix}")
+    if at_most is not None and not value <= at_most:
+        raise InvalidInputError(f"{option} {value:g}: must be <= {at_most:g} {unit}{suffix}")
+    return value
+
+
+def state_values(option: str, texts: Sequence[str], states: Sequence[str]) -> dict[str, float]:
+    """``STATE=NUMBER`` texts as {state: value}: known states, finite numbers, each state once."""
+    values: dict[str, float] = {}
+    for text in texts:
+        name, equals, number = text.partition("=")
+        if not equals:
+            raise InvalidInputError(f"{option} {text}: expected STATE=NUMBER, e.g. {states[-1]}=0.01")
+        if name not in states:
+            valid = ", ".join(states)
+            raise InvalidInputError(f"{option} {text}: unknown state {name!r}; valid states: {valid}")
+        if name in values:
+            raise InvalidInputError(f"{option} {text}: state {name!r} is given twice")
+        try:
+            value = float(number)
+        except ValueError:
+            raise InvalidInputError(f"{option} {text}: expected STATE=NUMBER, e.g. {name}=0.01") from None
+        if not math.isfinite(value):
+            raise InvalidInputError(f"{option} {text}: the value must be a finite number")
+        values[name] = value
+    return values
+
+
+def _existing_ancestor(path: Path) -> Path:
+    """The nearest of ``path``'s parents that exists (the current folder at the latest)."""
+    for parent in path.absolute().parents:
+        if parent.exists():
+            return parent
+    return Path("/")
+
+
+def _creatable(option: str, path: Path) -> None:
+    """``path``'s missing parents can be created: the nearest existing one is a writable folder."""
+    ancestor = _existing_ancestor(path)
+    if not ancestor.is_dir():
+        raise InvalidInputError(f"{option} {path}: {ancestor} is a file, not a folder")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise InvalidInputError(f"{option} {path}: the folder {ancestor} is not writable")
+
+
+def output_file(option: str, text: str, *, sibling_suffix: str | None = None) -> Path:
+    """A file the command will write (its missing parent folders are created).
+
+    ``sibling_suffix``: the command also writes the same path with this suffix (e.g. ``.csv``
+    beside a recording), which must be a different file and not a folder either.
+    """
+    path = Path(text)
+    if path.is_dir():
+        raise InvalidInputError(f"{option} {text}: is a folder; give a file name, e.g. {path / 'run.rrd'}")
+    if sibling_suffix is not None:
+        sibling = path.with_suffix(sibling_suffix)
+        if sibling == path:
+            raise InvalidInputError(
+                f"{option} {text}: must not end in {sibling_suffix} (that file is written beside it)"
+            )
+        if sibling.is_dir():
+            raise InvalidInputError(f"{option} {text}: {sibling}, written beside it, is a folder")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise InvalidInputError(f"{option} {text}: the file exists and is not writable")
+    _creatable(option, path)
+    return path
+
+
+def output_folder(option: str, text: str) -> Path:
+    """A folder the command will write into (created with its parents if missing)."""
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise InvalidInputError(f"{option} {text}: is a file, not a folder")
+    if path.is_dir():
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise InvalidInputError(f"{option} {text}: the folder is not writable")
+        return path
+    _creatable(option, path)
+    return path
