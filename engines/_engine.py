@@ -31,12 +31,16 @@ frozen :class:`RunResult` with its :class:`~._validity.Validity`.
 from __future__ import annotations
 
 import enum
+import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ._validity import ModelLimits, Validity, run_validity
+
+MAX_SAMPLES = 10_000_000
+"""Most samples one run may return: the states of an 8-unit chain then take 1.3 GB (float64)."""
 
 JACKKNIFE_RAD = np.pi / 2
 """Articulation angle [rad] past which a run counts as a jackknife (diverged)."""
@@ -161,12 +165,17 @@ class Engine:
         ``outputs=False`` skips the tyre and drive-force outputs (their arrays are then empty,
         shape (0, n_tyres) and (0,)), for runs that only need the states.
         """
-        if not speed > 0:
-            raise ValueError(f"speed must be > 0 m/s, got {speed!r}")
-        if not duration > 0:
-            raise ValueError(f"duration must be > 0 s, got {duration!r}")
+        if not 0 < speed < math.inf:
+            raise ValueError(f"speed must be a finite number > 0 m/s, got {speed!r}")
+        if not 0 < duration < math.inf:
+            raise ValueError(f"duration must be a finite number > 0 s, got {duration!r}")
         if not 0 < sample_step <= duration:
             raise ValueError(f"sample_step must be in (0, duration], got {sample_step!r}")
+        if duration / sample_step > MAX_SAMPLES:
+            raise ValueError(
+                f"duration / sample_step = {duration / sample_step:.3g} samples: at most {MAX_SAMPLES} "
+                "(raise sample_step or shorten the run)"
+            )
         state = _check_state(initial_state, len(self.state_names))
         # k * sample_step up to the duration (rounding may not carry a sample past it).
         samples = sample_step * np.arange(int(np.floor(duration / sample_step + 1e-9)) + 1)

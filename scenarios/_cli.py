@@ -284,11 +284,9 @@ def _simulate(args: argparse.Namespace) -> int:
         from combistab.reports import write_run_recording
 
         written = write_run_recording(vehicle, result, rrd, engine.vehicle_tyres())
-    peaks = {
-        name: float(np.max(np.abs(result.state(name))))
-        for name in engine.state_names
-        if name.startswith("phi_")
-    }
+    # The articulation angles, or a single unit's lateral velocity and yaw rate; none without samples.
+    shown = [n for n in engine.state_names if n.startswith("phi_")] or list(engine.state_names)
+    peaks = {name: float(np.max(np.abs(result.state(name)))) for name in shown if len(result.t)}
     if args.json:
         document = (
             {"vehicle": vehicle.name}
@@ -296,7 +294,7 @@ def _simulate(args: argparse.Namespace) -> int:
             | {
                 "t": result.t.tolist(),
                 "x": result.x.tolist(),
-                "max_articulation_rad": peaks,
+                "max_articulation_rad": {n: v for n, v in peaks.items() if n.startswith("phi_")},
                 "written": [str(p) for p in written],
             }
         )
@@ -311,7 +309,10 @@ def _simulate(args: argparse.Namespace) -> int:
         )
         print(f"  {result.message}; {result.wall_seconds:.3f} s wall; cost: {cost}")
         for name, peak in peaks.items():
-            print(f"  max |{name}| = {peak:.6g} rad, final {result.state(name)[-1]:+.6g} rad")
+            unit = "m/s" if name == "v" else "rad/s" if name == "r" else "rad"
+            print(f"  max |{name}| = {peak:.6g} {unit}, final {result.state(name)[-1]:+.6g} {unit}")
+        if result.validity is not None and result.validity.text():
+            print(f"  {result.validity.text()}")
         for path in written:
             print(f"  wrote {path}")
     # A diverged or timed-out run is a result, not an error; an integrator failure is one.

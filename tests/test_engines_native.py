@@ -83,8 +83,15 @@ def test_budget_ends_the_run_with_timeout(native):
 
 
 def test_bad_arguments_are_named(native):
-    with pytest.raises(ValueError, match="speed must be > 0"):
+    with pytest.raises(ValueError, match="speed must be a finite number > 0 m/s, got 0.0"):
         native.run(0.0, [0, 0, 0, 0], 1.0)
+    with pytest.raises(ValueError, match="speed must be a finite number > 0 m/s, got inf"):
+        native.run(float("inf"), [0, 0, 0, 0], 1.0)
+    with pytest.raises(ValueError, match="duration must be a finite number > 0 s, got inf"):
+        native.run(10.0, [0, 0, 0, 0], float("inf"))
+    # 1e9 s at 0.01 s would be 1e11 samples (745 GiB of states): refused before any allocation.
+    with pytest.raises(ValueError, match=r"1e\+11 samples: at most 10000000"):
+        native.run(10.0, [0, 0, 0, 0], 1e9)
     with pytest.raises(ValueError, match=r"initial_state must have shape \(4,\)"):
         native.run(10.0, [0, 0, 0], 1.0)
 
