@@ -115,7 +115,7 @@ def shooting_check(
                 rhs,
                 cycle.section_state,
                 cycle.period_s,
-                bounds=articulation_bounds(len(states), sum(s.startswith("phi_") for s in states)),
+                bounds=articulation_bounds(states),
                 budget_s=budget_s,
                 names=states,
             )

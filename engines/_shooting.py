@@ -49,11 +49,10 @@ class ShootingError(SearchFailed):
     came back to the section."""
 
 
-def articulation_bounds(n_states: int, n_articulations: int) -> np.ndarray:
-    """Bounds for the common state order: |phi_i| < 90 degrees (a jackknife), the rest free."""
-    bounds = np.full(n_states, np.inf)
-    bounds[:n_articulations] = JACKKNIFE_RAD
-    return bounds
+def articulation_bounds(state_names) -> np.ndarray:
+    """Bounds (n_states,) for states named like ``derivation.states``: |phi_i| < 90 degrees (a
+    jackknife), the rest free."""
+    return np.array([JACKKNIFE_RAD if name.startswith("phi_") else np.inf for name in state_names])
 
 
 def _outside(y: np.ndarray, bounds: np.ndarray, names) -> str:

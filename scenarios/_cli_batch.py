@@ -52,11 +52,13 @@ def _run(args: argparse.Namespace) -> int:
 
     from ._batch import run_batch
     from ._dask_backend import scheduler_address
+    from ._run_store import check_out_folder
     from ._scenario import load_scenario
 
     scheduler = scheduler_address(args.scheduler) if args.scheduler else None  # before any work
     scenario = load_scenario(_scenario_path(args.scenario))
     out_dir = Path(args.out) if args.out else Path("reports") / scenario.name
+    check_out_folder(out_dir)  # a foreign or read-only folder is refused before anything is said
     runs = scenario.runs()
     where = f"scheduler {scheduler}" if scheduler else f"{args.jobs or 'all'} local workers"
     print(f"{scenario.name}: {len(runs)} runs -> {out_dir} ({where})", file=sys.stderr)

@@ -29,6 +29,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from combistab.engines import Validity
+
 from ._vehicle import Vehicle
 
 if TYPE_CHECKING:
@@ -50,14 +52,17 @@ class Fig5NotApplicable(ValueError):
 
 @dataclass(frozen=True)
 class Fig5Case:
-    """One demonstration run: its label, start amplitude [rad], outcome and when it was decided."""
+    """One demonstration run: its label, start amplitude [rad], outcome and when it was decided,
+    its largest |phi_1| [rad] (None without samples), status and the run's validity flags
+    (articulation, slip and drive force against the model's range)."""
 
     label: str
     amplitude_rad: float
     outcome: str
     decided_at_s: float
-    max_phi_rad: float
+    max_phi_rad: float | None
     status: str
+    validity: Validity | None = None
 
 
 @dataclass(frozen=True)
@@ -128,7 +133,10 @@ class Fig5Result:
                     number(relative, name, value, reason if not truth else "the bracket has an open end")
                 entry["relative_difference"] = relative
                 entry["bisection_runs"] = [vars(r) for r in t.runs]
-                entry["cases"] = [vars(c) for c in e.cases]
+                entry["cases"] = [
+                    vars(c) | {"validity": None if c.validity is None else c.validity.document()}
+                    for c in e.cases
+                ]
             engines.append(entry)
         document = {
             "vehicle": self.vehicle,
@@ -173,7 +181,7 @@ def _shooting_cycle(
             CompiledRHS(derivation).bound(speed, parameters),
             start,
             2 * np.pi / value.imag,
-            bounds=articulation_bounds(len(states), sum(s.startswith("phi_") for s in states)),
+            bounds=articulation_bounds(states),
             budget_s=budget_s,
             names=states,
         )
@@ -309,8 +317,9 @@ def fig5(
                         amplitude,
                         outcome,
                         when,
-                        float(np.max(np.abs(run.state("phi_1")))),
+                        float(np.max(np.abs(run.state("phi_1")))) if len(run.t) else None,
                         run.status.value,
+                        run.validity,
                     )
                 )
                 runs[label] = run
@@ -375,8 +384,11 @@ def fig5_lines(result: Fig5Result) -> list[str]:
             f"{len(t.runs)} bisection runs, {e.wall_seconds:.1f} s"
         )
         for c in e.cases:
+            peak = "no samples" if c.max_phi_rad is None else f"max |phi_1| {c.max_phi_rad:.4f} rad"
             lines.append(
                 f"    ({c.label}) start {c.amplitude_rad:.6f} rad: {c.outcome} "
-                f"(decided at {c.decided_at_s:.1f} s; max |phi_1| {c.max_phi_rad:.4f} rad; run {c.status})"
+                f"(decided at {c.decided_at_s:.1f} s; {peak}; run {c.status})"
             )
+            if c.validity is not None and c.validity.text():
+                lines.append(f"        {c.validity.text()}")
     return lines

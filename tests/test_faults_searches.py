@@ -264,7 +264,7 @@ def test_shooting_rejects_newton_iterates_beyond_ninety_degrees(vehicle_file):
             rhs,
             guess * np.imag(vector),
             2 * np.pi / value.imag,
-            bounds=articulation_bounds(6, 2),
+            bounds=articulation_bounds(derivation.states),
             names=tuple(derivation.states),
         )
 
