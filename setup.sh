@@ -2,8 +2,10 @@
 # Set up combistab on this machine and run one of its jobs.
 #
 #   ./setup.sh run         set up, then run the main job: the bundled quick scenario batch
-#   ./setup.sh test        set up, run the default (fast) tests, then the CI gate   [CI runs this]
-#   ./setup.sh test-slow   set up, then run the tests marked slow
+#   ./setup.sh test        set up, run the fast tests, then the slow ones, then the CI gate
+#                          [CI runs this]
+#   ./setup.sh test-fast   set up, then run only the fast tests (pytest's default selection)
+#   ./setup.sh test-slow   set up, then run only the tests marked slow
 #   ./setup.sh install     set up only
 #   ./setup.sh screenshot FILE.rrd [PNG]
 #                          set up (plus a headless X server and software OpenGL), then write
@@ -12,7 +14,8 @@
 # "Set up" is idempotent: Debian packages the project needs are installed when missing (as root,
 # or through sudo), a virtual environment is created in .venv (override with COMBISTAB_VENV), and
 # the project is installed into it in editable mode with its test and benchmark extras whenever pyproject.toml
-# changed since the last install. Extra arguments after test/test-slow go to pytest.
+# changed since the last install. Extra arguments after test/test-fast/test-slow go to pytest
+# (to each of test's two pytest runs).
 set -euo pipefail
 
 cd "$(dirname "${BASH_SOURCE[0]}")"
@@ -73,8 +76,22 @@ main_job() {
   "$VENV/bin/combistab" run quick "$@"
 }
 
+# pytest, where "no test selected" (exit 5: e.g. -k matches only fast tests) is not a failure.
+run_pytest() {
+  local status=0
+  "$VENV/bin/python" -m pytest "$@" || status=$?
+  [ "$status" -eq 5 ] && { say "no test selected by: pytest $*"; status=0; }
+  return "$status"
+}
+
 test_job() {
-  "$VENV/bin/python" -m pytest "$@"
+  echo "== pytest (the fast tests)"
+  run_pytest "$@"
+  echo
+  # The slow tests are part of CI too: the only Fig. 5 check of Exudyn and MuJoCo, AUTO's
+  # generalized-Hopf point and the twin-trailer folds, Exudyn on the A-double at large amplitude.
+  echo "== pytest -m slow (the slow tests)"
+  run_pytest -m slow "$@"
   echo
   # The CI gate: predicted vs AUTO-07p vs every engine's simulated onset speed.
   local vehicle
@@ -87,12 +104,12 @@ test_job() {
 job="${1:-run}"
 shift || true
 case "$job" in
-  run|test|test-slow|install) ;;
+  run|test|test-fast|test-slow|install) ;;
   screenshot)
     [ $# -ge 1 ] || { say "usage: ./setup.sh screenshot FILE.rrd [PNG]"; exit 2; }
     DEBIAN_PACKAGES+=("${VIEWER_PACKAGES[@]}")
     ;;
-  *) say "unknown job '$job'; valid jobs: run, test, test-slow, install, screenshot"; exit 2 ;;
+  *) say "unknown job '$job'; valid jobs: run, test, test-fast, test-slow, install, screenshot"; exit 2 ;;
 esac
 
 check_python
@@ -102,13 +119,8 @@ install_python_environment
 case "$job" in
   run) main_job "$@" ;;
   test) test_job "$@" ;;
-  test-slow)
-    status=0
-    "$VENV/bin/python" -m pytest -m slow "$@" || status=$?
-    # pytest exits 5 when no test is selected: not a failure while no test is marked slow.
-    [ "$status" -eq 5 ] && { say "no test is marked slow"; status=0; }
-    exit "$status"
-    ;;
+  test-fast) run_pytest "$@" ;;
+  test-slow) run_pytest -m slow "$@" ;;
   install) say "ready: $VENV/bin/combistab" ;;
   screenshot)
     recording="$1" png="${2:-${1%.rrd}.png}"

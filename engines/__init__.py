@@ -28,6 +28,7 @@ from ._engine import Engine as Engine
 from ._engine import RunResult as RunResult
 from ._engine import Status as Status
 from ._onset import GrowthRate as GrowthRate
+from ._onset import kick_state as kick_state
 from ._onset import Onset as Onset
 from ._onset import growth_rate as growth_rate
 from ._onset import onset_speed as onset_speed
@@ -54,6 +55,8 @@ from ._validity import ARTICULATION_LIMIT_RAD as ARTICULATION_LIMIT_RAD
 from ._validity import ModelLimits as ModelLimits
 from ._validity import Validity as Validity
 from ._validity import amplitude_validity as amplitude_validity
+from ._validity import prediction_validity as prediction_validity
+from ._validity import prediction_validity_lines as prediction_validity_lines
 
 __all__ = [
     "AutoError",
@@ -83,6 +86,8 @@ __all__ = [
     "ModelLimits",
     "Validity",
     "amplitude_validity",
+    "prediction_validity",
+    "prediction_validity_lines",
     "PeriodicOrbit",
     "Deadline",
     "EngineRunFailed",
@@ -99,6 +104,7 @@ __all__ = [
     "growth_rate",
     "make_engine",
     "onset_speed",
+    "kick_state",
     "articulation_bounds",
     "periodic_orbit",
     "tyre_model",

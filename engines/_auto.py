@@ -63,6 +63,8 @@ from typing import Any
 
 import numpy as np
 
+from ._child_process import pdeathsig_preexec
+
 OUTPUT_LIMIT_BYTES = 100 * 2**20
 """The cap on one AUTO run's output [bytes] (its ``b.``, ``s.``, ``d.``, ``fort.*``, stdout and
 stderr files): the tractor-semitrailer's cycle branch (366 orbits, NPR=1) writes 6.7 MB, its
@@ -673,7 +675,12 @@ class AutoWorkspace:
             open(self.directory / f"stderr.{name}", "wb") as stderr,
         ):
             process = subprocess.Popen(
-                ["./combistab.exe"], cwd=self.directory, stdout=stdout, stderr=stderr, env=environment
+                ["./combistab.exe"],
+                cwd=self.directory,
+                stdout=stdout,
+                stderr=stderr,
+                env=environment,
+                preexec_fn=pdeathsig_preexec(),  # AUTO dies with this process, even by SIGKILL
             )
             start = time.perf_counter()
             reason = ""

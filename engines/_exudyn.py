@@ -73,6 +73,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from combistab.scenarios import lumped_wheels
+
 from ._engine import JACKKNIFE, JACKKNIFE_RAD, ROLLING_BACK, Engine, Status
 from ._tyre import tyre_model
 
@@ -299,8 +301,6 @@ class ExudynEngine(Engine):
         newton_relative_tolerance: float = 1e-10,
         newton_absolute_tolerance: float = 1e-8,
     ):
-        from combistab.scenarios import lumped_wheels
-
         super().__init__(vehicle)
         _check_positive(
             step_s=step_s,

@@ -32,6 +32,8 @@ from typing import Any
 
 import numpy as np
 
+from combistab.scenarios._wheels import lumped_wheels
+
 ARTICULATION_LIMIT_RAD = math.radians(30.0)
 """The largest articulation angle [rad] (30 degrees) inside the model's range (module docstring)."""
 
@@ -51,8 +53,6 @@ class ModelLimits:
     @classmethod
     def of(cls, vehicle, *, articulation_limit_rad: float = ARTICULATION_LIMIT_RAD) -> ModelLimits:
         """The limits of a :class:`~combistab.scenarios.Vehicle` (wheels by ``lumped_wheels``)."""
-        from combistab.scenarios import lumped_wheels
-
         wheels = lumped_wheels(vehicle)
         ratios = np.array([w.K for w in wheels], dtype=float)
         ratios.setflags(write=False)
@@ -78,14 +78,27 @@ class Validity:
     max_drive_force_N: float | None = None
     drive_force_ok: bool | None = None
 
+    @classmethod
+    def from_document(cls, document: dict[str, Any]) -> Validity:
+        """The flags of a stored :meth:`document` (``within_range`` is derived, not read)."""
+        return cls(**{k: document.get(k) for k in cls.__dataclass_fields__})
+
     @property
-    def within_range(self) -> bool:
-        """No flag raised (flags that were not checked do not count)."""
+    def within_range(self) -> bool | None:
+        """No flag raised: True; a flag raised: False; nothing could be checked (e.g. a run
+        without samples): None, never a pass. Flags that were not checked do not count."""
+        if self.not_checked_all:
+            return None
         return (
             self.articulation_ok is not False
             and self.slip_saturated is not True
             and self.drive_force_ok is not False
         )
+
+    @property
+    def not_checked_all(self) -> bool:
+        """Whether no limit at all could be checked."""
+        return len(self.not_checked) == 3
 
     @property
     def not_checked(self) -> list[str]:
@@ -159,7 +172,8 @@ def run_validity(limits: ModelLimits, x, slip_angle, drive_force, *, n_articulat
 def amplitude_validity(amplitudes_rad, *, limit_rad: float = ARTICULATION_LIMIT_RAD) -> Validity:
     """The flags of a limit cycle known by its articulation amplitudes only (AUTO, the normal
     form): slip and drive force are not checked (None)."""
-    values = [float(a) for a in amplitudes_rad if a is not None and not math.isnan(float(a))]
+    # An undefined amplitude (NaN) counts as beyond the limit, as a non-finite sample of a run does.
+    values = [math.inf if math.isnan(float(a)) else abs(float(a)) for a in amplitudes_rad if a is not None]
     largest = max(values) if values else None
     return Validity(
         articulation_limit_rad=limit_rad,

@@ -10,31 +10,17 @@ from __future__ import annotations
 
 import math
 
+from combistab.engines import ARTICULATION_LIMIT_RAD, Validity
+
 
 def validity_text(validity) -> str:
     """A stored validity document as a table cell: "inside", "OUTSIDE: ...", or "-" (not checked)."""
     if not validity:
         return "-"
-    problems = []
-    limit = validity.get("articulation_limit_rad")
-    if validity.get("articulation_ok") is False:
-        problems.append(
-            f"articulation {validity['max_articulation_rad']:.3g} rad > {limit:.3g} rad "
-            f"({math.degrees(limit):.0f} deg)"
-        )
-    if validity.get("slip_saturated"):
-        problems.append(
-            f"tyre slip past saturation (K tan alpha = {validity.get('max_slip_ratio') or 0:.3g})"
-        )
-    if validity.get("drive_force_ok") is False:
-        problems.append(
-            f"drive force {validity['max_drive_force_N'] / 1000:.4g} kN > "
-            f"{validity['drive_force_limit_N'] / 1000:.4g} kN"
-        )
-    if problems:
-        return "OUTSIDE: " + "; ".join(problems)
-    checked = [validity.get(k) for k in ("articulation_ok", "slip_saturated", "drive_force_ok")]
-    return "-" if all(c is None for c in checked) else "inside"
+    flags = Validity.from_document(validity)
+    if flags.within_range is None:
+        return "-"
+    return "inside" if flags.within_range else "OUTSIDE: " + "; ".join(flags.problems())
 
 
 def _outside(validity) -> bool:
@@ -93,8 +79,6 @@ def _cycles_outside(validity) -> str:
 def _case_outside(case) -> bool:
     """A Fig. 5 case outside the model's range: by its run's flags when stored (``validity``),
     else by its max |phi_1| against the articulation limit."""
-    from combistab.engines._validity import ARTICULATION_LIMIT_RAD
-
     if case.get("validity"):
         return _outside(case["validity"])
     peak = case.get("max_phi_rad")

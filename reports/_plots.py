@@ -20,7 +20,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from combistab.engines._validity import ARTICULATION_LIMIT_RAD
+from combistab.engines import ARTICULATION_LIMIT_RAD
 
 ENGINE_COLOURS = {
     "native": "tab:blue",

@@ -15,7 +15,9 @@ Contents (time line ``sim_time``):
 
 Logged column-wise (one ``send_columns`` per entity), which takes milliseconds for 6001 rows.
 The same numbers are written beside the recording as CSV (``.rrd`` files are only promised to
-open in the next viewer version).
+open in the next viewer version). Both files are written atomically (a temporary file in the same
+folder, renamed into place once complete, with the mode the umask gives a new file): an
+interrupted or failed write leaves the previous files, never half of one.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import csv
 from pathlib import Path
 
 import numpy as np
+from combistab.scenarios._json_output import write_atomic
 from scipy.integrate import cumulative_trapezoid
 
 UNIT_WIDTH_M = 2.5
@@ -62,7 +65,9 @@ def unit_poses(vehicle, result) -> list[tuple[np.ndarray, np.ndarray, np.ndarray
 
 
 def write_csv(result, path: Path, tyre_names: list[str]) -> None:
-    """The run's samples as CSV: t, the states, and (if present) tyre forces, slips, drive force."""
+    """The run's samples as CSV: t, the states, and (if present) tyre forces, slips, drive force.
+
+    Written in place: :func:`write_run_recording` calls it on a temporary file."""
     columns = {"t_s": result.t} | {name: result.state(name) for name in result.states}
     if len(result.drive_force):
         columns |= {f"tyre_force_N[{n}]": result.tyre_force[:, k] for k, n in enumerate(tyre_names)}
@@ -190,20 +195,28 @@ def run_summary(vehicle, result) -> str:
     )
 
 
-def write_run_recording(vehicle, result, path: str | Path, tyre_names: list[str]) -> tuple[Path, Path]:
-    """Write ``path`` (.rrd) and ``path`` with suffix .csv for one run; returns both paths."""
+def _write_rrd(vehicle, result, path: Path, tyre_names: list[str]) -> None:
+    """The recording of one run, complete in ``path`` when this returns."""
     import rerun as rr
 
-    path = Path(path)
     rec = rr.RecordingStream("combistab", recording_id=f"{vehicle.name}-{result.engine}-{result.speed_mps:g}")
-    path.parent.mkdir(parents=True, exist_ok=True)
     rec.save(path, default_blueprint=_blueprint())
     log_run(rec, vehicle, result, tyre_names, signals="/signals", top_view="/top_view")
     rec.log(
         "/run", rr.TextDocument(run_summary(vehicle, result), media_type=rr.MediaType.MARKDOWN), static=True
     )
+    # flush() waits until the batched data is in the file; disconnect() closes the file sink,
+    # writing the RRD footer (the file's size changes then and not after: measured with 0.46).
     rec.flush()
     rec.disconnect()
+
+
+def write_run_recording(vehicle, result, path: str | Path, tyre_names: list[str]) -> tuple[Path, Path]:
+    """Write ``path`` (.rrd) and ``path`` with suffix .csv for one run, each atomically (module
+    docstring); returns both paths."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     csv_path = path.with_suffix(".csv")
-    write_csv(result, csv_path, tyre_names)
+    write_atomic(path, lambda temporary: _write_rrd(vehicle, result, temporary, tyre_names))
+    write_atomic(csv_path, lambda temporary: write_csv(result, temporary, tyre_names))
     return path, csv_path

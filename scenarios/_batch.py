@@ -8,9 +8,10 @@ The folder layout and how stored runs are verified: :mod:`._run_store`.
 2. Each finished run is written atomically (the .npz, then the .json with the .npz's sha256 and
    its own checksum), as soon as it finishes.
 3. Running the same batch again skips every run whose stored record is intact, has the same
-   digest and did not fail; failed runs (an exception, a dead worker) are retried; damaged ones
-   (truncated, edited, not a record) are run again with a warning; diverged, timed-out and
-   not-applicable runs are results.
+   digest and has a result; failed runs (an exception, a dead worker) and timed-out ones (their
+   wall-clock budget depends on the machine's load, not on the inputs) are run again; damaged
+   ones (truncated, edited, not a record) are run again with a warning; diverged, inconclusive
+   and not-applicable runs are results and are kept.
 4. Parallelism: local worker processes (:mod:`._local_pool`, ``jobs``, default the number of
    cores; ``jobs=1`` runs in this process), or a Dask ``distributed`` scheduler at
    ``scheduler`` (:mod:`._dask_backend`). A run's result does not depend on where it ran.
@@ -37,6 +38,10 @@ from ._run_store import check_out_folder, prepare_folder, read_stored_run, write
 from ._scenario import RunSpec, Scenario
 
 
+RERUN_STATUSES = ("failed", "timeout")
+"""Stored statuses a resumed batch runs again (point 3 of the module docstring)."""
+
+
 @dataclass(frozen=True)
 class BatchSummary:
     """How a batch went: counts per status, runs skipped as already done, wall time [s], and the
@@ -55,10 +60,11 @@ class BatchSummary:
 
 
 def stored_record(runs_dir: Path, spec: RunSpec) -> tuple[dict[str, Any] | None, str | None]:
-    """``(record, None)`` if the run is done (intact, same digest, not failed), else
-    ``(None, why it is damaged)`` or ``(None, None)`` (absent, stale or failed: just run it)."""
+    """``(record, None)`` if the run is done (intact, same digest, a result), else
+    ``(None, why it is damaged)`` or ``(None, None)`` (absent, stale, failed or timed out: just
+    run it)."""
     record, problem = read_stored_run(runs_dir, spec.run_id)
-    if record is None or record["digest"] != spec.digest or record["status"] == "failed":
+    if record is None or record["digest"] != spec.digest or record["status"] in RERUN_STATUSES:
         return None, problem
     return record, None
 
@@ -162,6 +168,7 @@ def run_batch(
                 "run_id": spec.run_id,
                 "study": spec.study,
                 "status": record["status"],
+                "digest": record["digest"],
                 "wall_seconds": record["wall_seconds"],
             }
         )

@@ -13,7 +13,7 @@ Each tolerance is derived from the precision its comparison can reach, measured 
   the final secant bracket plus the growth-rate fit's standard error over d sigma/dV, measured
   +-3.8e-5 m/s (1.6e-6 of V_c) and +-4.0e-5 m/s (1.6e-6). What the engines add on top is their
   integration error of the growth rate: measured differences native 1.3e-8 and 4.3e-9, MuJoCo
-  (RK4, h = 0.01 s) 1.3e-8 and 4.1e-9, Exudyn (generalized-alpha, h = 1e-3 s, whose numerical
+  (RK4, h = 0.01 s) 1.3e-8 and 4.1e-9, Exudyn (generalized-alpha, h = 5e-3 s, whose numerical
   damping biases sigma) 1.2e-7 and 1.5e-7. The check passes when the whole error bar,
   |onset - V_c| + uncertainty, is within 1e-5 of V_c: 5x the worst measured bar (1.8e-6),
   leaving room for vehicles with a lower V_c or a flatter sigma(V), while an onset 1e-4 off
@@ -21,13 +21,17 @@ Each tolerance is derived from the precision its comparison can reach, measured 
 
 A vehicle that is stable over the whole searched speed range has no onset: that is the good
 outcome, so the gate passes ("stable on [lo, hi] m/s: no onset to check"), provided AUTO finds no
-Hopf point there either. A vehicle already unstable at the lowest speed has no onset in the
-range either, but it is not stable: that fails.
+Hopf point there either and every engine sees a kicked run at the top speed of the range decay
+(the prediction alone would let a regression that pushed V_c out of the range pass). A vehicle
+already unstable at the lowest speed has no onset in the range either, but it is not stable:
+that fails.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+import numpy as np
 
 from combistab.engines import ContinuationSettings
 
@@ -84,6 +88,7 @@ def run_check(
         checks = [Check("predicted V_c", None, None, None, True, note)]
         if with_auto:
             checks.append(_auto_stable_check(vehicle, (low, high)))
+        checks.extend(_decay_check(vehicle, engine, high) for engine in engines)
         return checks
     checks: list[Check] = []
     if with_auto and critical.instability == "divergence":  # a real eigenvalue: no Hopf point to find
@@ -117,6 +122,36 @@ def _onset_check(vehicle, engine, critical: float, tolerance: float) -> Check:
         note,
         onset.uncertainty_mps,
     )
+
+
+STABLE_KICK_RAD_PER_S = 1e-4
+"""The kick of the stable-vehicle check (the onset search's default)."""
+STABLE_RUN_S = 60.0
+"""Its run length [s]: the first and the last 10 s are compared."""
+
+
+def _decay_check(vehicle, engine, speed_mps: float) -> Check:
+    """A kicked run at ``speed_mps`` must decay in ``engine``: max |y| over its last 10 s below
+    that over its first 10 s (a sign test of the growth rate, robust for any mode shape; a
+    vehicle whose slowest mode decays more slowly than ln 2 / 50 s may fail it, said so)."""
+    from combistab.engines import Status, kick_state, make_engine
+
+    name = f"decays {getattr(engine, 'name', engine)}"
+    try:
+        simulator = make_engine(engine, vehicle)
+        initial = np.zeros(len(simulator.state_names))
+        initial[simulator.state_names.index(kick_state(simulator.state_names))] = STABLE_KICK_RAD_PER_S
+        run = simulator.run(speed_mps, initial, STABLE_RUN_S)
+    except Exception as error:  # noqa: BLE001 - reported as a failed check
+        return Check(name, None, None, None, False, f"{type(error).__name__}: {error}")
+    if run.status is not Status.COMPLETED:
+        return Check(name, None, None, None, False, f"at {speed_mps:g} m/s: {run.status.value}: {run.message}")
+    size = np.linalg.norm(run.x, axis=1)
+    early, late = size[run.t <= 10.0].max(), size[run.t >= run.t[-1] - 10.0].max()
+    passed = bool(late < 0.5 * early)
+    verdict = "decays" if passed else "does not decay (a growing or barely damped mode)"
+    note = f"at {speed_mps:g} m/s: max |y| {early:.3g} in the first 10 s, {late:.3g} in the last: {verdict}"
+    return Check(name, None, None, None, passed, note)
 
 
 def _continuation(vehicle, speed_range_mps, critical: float | None):

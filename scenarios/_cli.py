@@ -6,8 +6,11 @@ Exit codes: 0 success, 2 invalid input (the message only, no traceback), 1 inter
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import signal
 import sys
+import threading
 import traceback
 from collections.abc import Sequence
 from importlib.metadata import PackageNotFoundError, version
@@ -186,7 +189,7 @@ def _predict(args: argparse.Namespace) -> int:
 
     speed_range = _speed_range(args.speed_range)
     if args.sweep is None:
-        from combistab.engines._validity import prediction_validity, prediction_validity_lines
+        from combistab.engines import prediction_validity, prediction_validity_lines
 
         prediction = predict(load_vehicle(args.file), order=args.order, speed_range_mps=speed_range)
         validity = prediction_validity(prediction)
@@ -397,26 +400,64 @@ def _onset(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _fig5(args: argparse.Namespace) -> int:
-    from ._fig5 import fig5, fig5_lines
+def _fig5_engines(text: str) -> tuple[str, ...]:
+    """``--engines`` as names: known engines, each once."""
+    from combistab.engines._registry import engine_class
 
-    engines = tuple(args.engines.split(","))
-    for name in engines:
-        _engine_class(name)
+    names = tuple(text.split(","))
+    for name in names:
+        try:
+            engine_class(name)
+        except ValueError as error:
+            raise InvalidInputError(f"--engines {text}: {error}") from None
+    if len(set(names)) != len(names):
+        raise InvalidInputError(f"--engines {text}: each engine may be named once")
+    return names
+
+
+def _fig5(args: argparse.Namespace) -> int:
+    from ._fig5 import COMPLETED, FIG5_DURATION_RANGE_S, Fig5NotApplicable, fig5, fig5_advice, fig5_lines
+
+    # Every argument is checked before any work; V_c + lambda > 0 once V_c is known (in fig5).
+    engines = _fig5_engines(args.engines)
     budget = _search_budget("--budget", args.budget)
+    lambda_mps = finite_number(
+        "--lambda", args.lambda_mps, unit="m/s", below=0.0, why="V = V_c + lambda, the stable side of V_c"
+    )
+    low, high = FIG5_DURATION_RANGE_S
+    duration = finite_number(
+        "--duration",
+        args.duration,
+        unit="s",
+        above=low,
+        at_most=high,
+        why="peaks in the first 5 s are ignored and a run must leave the cycle's neighbourhood",
+    )
     vehicle = load_vehicle(args.file)
     try:
-        result = fig5(
-            vehicle, lambda_mps=args.lambda_mps, engines=engines, duration_s=args.duration, budget_s=budget
-        )
-    except ValueError as error:  # Fig5NotApplicable among them: nothing to bisect
-        raise InvalidInputError(str(error)) from None
+        result = fig5(vehicle, lambda_mps=lambda_mps, engines=engines, duration_s=duration, budget_s=budget)
+    except Fig5NotApplicable as reason:  # nothing to bisect (the vehicle, or V_c + lambda)
+        prefix = f"--lambda {lambda_mps:g}: " if reason.key == "lambda_mps" else ""
+        raise InvalidInputError(prefix + str(reason)) from None
     if args.json:
         print(json_text(result.document(), indent=2))
     else:
         print("\n".join(fig5_lines(result)))
-    # A failed engine is recorded in the output; the exit code says that something failed.
-    return EXIT_INTERNAL_ERROR if any(e.error for e in result.engines) else EXIT_OK
+    # A failed, timed-out or unconverged engine is in the output; without an answer, exit 1.
+    unanswered = [e for e in result.engines if e.status != COMPLETED]
+    for e in unanswered:
+        advice = fig5_advice(
+            e,
+            budget=f"--budget (now {budget:g} s)",
+            duration=f"--duration (now {duration:g} s)",
+            lambda_=f"--lambda (now {lambda_mps:g} m/s)",
+        )
+        print(
+            f"{vehicle.name}: {e.engine} fig5: no answer: {e.status}: {e.message}"
+            + (f"; {advice}" if advice else ""),
+            file=sys.stderr,
+        )
+    return EXIT_INTERNAL_ERROR if unanswered else EXIT_OK
 
 
 def _vehicles(args: argparse.Namespace) -> int:
@@ -554,16 +595,53 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+EXIT_TERMINATED = 128 + signal.SIGTERM
+"""SIGTERM: 143, as shells report it."""
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt(terminated: list[bool]):
+    """While the block runs, SIGTERM stops the command the way Ctrl-C does (every ``finally``
+    runs: AUTO killed, temporary folders removed, finished batch runs kept) and is noted in
+    ``terminated``; a second SIGTERM during the cleanup is ignored. The previous handler is
+    restored after. Through the current SIGINT handler, so that an engine that guards its runs
+    against interrupts (Exudyn turns an exception in a user function into a solver failure)
+    guards them against SIGTERM too."""
+    if threading.current_thread() is not threading.main_thread():  # signals go to the main thread
+        yield
+        return
+
+    def on_sigterm(signum, frame) -> None:
+        if terminated:
+            return
+        terminated.append(True)
+        interrupt = signal.getsignal(signal.SIGINT)
+        if not callable(interrupt):
+            raise KeyboardInterrupt
+        interrupt(signal.SIGINT, frame)
+
+    previous = signal.signal(signal.SIGTERM, on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code (the console script exits with it)."""
     parser = build_parser()
     args = parser.parse_args(argv)  # exits 2 itself on bad arguments
+    terminated: list[bool] = []
     try:
-        return args.run(args)
+        with _sigterm_as_interrupt(terminated):
+            return args.run(args)
     except InvalidInputError as error:
         print(error, file=sys.stderr)
         return EXIT_INVALID_INPUT
     except KeyboardInterrupt:  # an interrupt is not a failure: nothing more is stored, exit 130
+        if terminated:  # SIGTERM: the same, exit 143
+            print("combistab: terminated (SIGTERM)", file=sys.stderr)
+            return EXIT_TERMINATED
         print("combistab: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception:  # noqa: BLE001 - the CLI's last line of defence: report, exit 1

@@ -20,16 +20,20 @@ def finite_number(
     *,
     unit: str,
     above: float | None = None,
+    below: float | None = None,
     at_least: float | None = None,
     at_most: float | None = None,
     why: str = "",
 ) -> float:
-    """``value`` if it is finite and within the bounds (``above`` exclusive, the others inclusive)."""
+    """``value`` if it is finite and within the bounds (``above`` and ``below`` exclusive, the
+    others inclusive)."""
     suffix = f" ({why})" if why else ""
     if not math.isfinite(value):
         raise InvalidInputError(f"{option} {value:g}: must be a finite number (in {unit})")
     if above is not None and not value > above:
         raise InvalidInputError(f"{option} {value:g}: must be > {above:g} {unit}{suffix}")
+    if below is not None and not value < below:
+        raise InvalidInputError(f"{option} {value:g}: must be < {below:g} {unit}{suffix}")
     if at_least is not None and not value >= at_least:
         raise InvalidInputError(f"{option} {value:g}: must be >= {at_least:g} {unit}{suffix}")
     if at_most is not None and not value <= at_most:
@@ -80,7 +84,9 @@ def output_file(option: str, text: str, *, sibling_suffix: str | None = None) ->
     """A file the command will write (its missing parent folders are created).
 
     ``sibling_suffix``: the command also writes the same path with this suffix (e.g. ``.csv``
-    beside a recording), which must be a different file and not a folder either.
+    beside a recording), which must be a different file and not a folder either; an existing
+    sibling is replaced only as part of the pair the command writes (both exist: a previous
+    output), never alone (the user's own file under that name).
     """
     path = Path(text)
     if path.is_dir():
@@ -93,6 +99,14 @@ def output_file(option: str, text: str, *, sibling_suffix: str | None = None) ->
             )
         if sibling.is_dir():
             raise InvalidInputError(f"{option} {text}: {sibling}, written beside it, is a folder")
+        if sibling.exists() and not path.exists():
+            raise InvalidInputError(
+                f"{option} {text}: {sibling} exists and would be replaced ({sibling.name} is written "
+                f"beside {path.name}; an existing one is replaced only together with its {path.name}): "
+                "move it away or choose another name"
+            )
+        if sibling.exists() and not os.access(sibling, os.W_OK):
+            raise InvalidInputError(f"{option} {text}: {sibling}, written beside it, is not writable")
     if path.exists() and not os.access(path, os.W_OK):
         raise InvalidInputError(f"{option} {text}: the file exists and is not writable")
     _creatable(option, path)

@@ -6,7 +6,9 @@
 - Every worker must run the client's combistab (version and the digest of the derive, engines
   and scenarios sources, :func:`~._scenario.code_identity`): checked on every worker before
   anything is submitted, and again inside each task (for workers that join later). A mismatch
-  stops the batch with both values named; nothing is stored for it.
+  stops the batch with both values named: before any work nothing is stored; found by a task
+  of a worker that joined later, the runs already stored (each by a worker whose task checked
+  it runs this code) are kept, and the message says how many.
 - A task carries everything its run reads (the vehicle file's text, checked against its digest
   on the worker), and its key comes from that content plus the batch's identity:
   ``combistab-<run_id>-<token>``. Two batches with the same run ids on one scheduler never share
@@ -75,10 +77,19 @@ def _differences(theirs: Any, ours: dict[str, str]) -> str | None:
     return "; ".join(lines) or None
 
 
-def _refusal(worker: str, difference: str) -> InvalidInputError:
+def _refusal(worker: str, difference: str, *, stored: int = 0) -> InvalidInputError:
+    """The error for a worker running other code; ``stored``: runs of this batch already stored
+    (by workers that run this code: each task checks its worker first)."""
+    if stored:
+        kept = (
+            f"the batch stopped; the {stored} run{'s' if stored > 1 else ''} already stored came "
+            "from workers running this code and are kept, running the batch again resumes"
+        )
+    else:
+        kept = "nothing was stored for this batch"
     return InvalidInputError(
         f"--scheduler: worker {worker} runs other code than this client: {difference}. Install "
-        "the same combistab on every worker (nothing was stored for this batch)"
+        f"the same combistab on every worker ({kept})"
     )
 
 
@@ -184,15 +195,17 @@ def run_on_dask(client, specs: list[dict], batch: str, store: Callable[[RunOutco
     spec_of = {future.key: spec for future, spec in zip(futures, specs, strict=True)}
     pending = as_completed(futures, loop=client.loop)
     del futures  # from here on only `pending` holds the futures, until each is stored
+    stored = 0
     for future in pending:
         spec = spec_of.pop(future.key)
         try:
             outcome = future.result()
         except WorkerMismatchError as error:
             client.cancel(list(pending.futures))
-            raise _refusal(*error.args) from None
+            raise _refusal(*error.args, stored=stored) from None
         except Exception as error:  # noqa: BLE001 - a lost worker or connection fails its run only
             document = {"error": f"the worker running it failed: {type(error).__name__}: {error}"}
             outcome = RunOutcome(spec["run_id"], "failed", document)
         store(outcome)
+        stored += 1
         future.release()  # stored: the scheduler may forget it (never recomputed on a worker loss)

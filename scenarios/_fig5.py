@@ -17,12 +17,16 @@ Every search is bounded: each engine's bisection and cases share a wall-clock ``
 (spent: that engine's status is ``timeout``, with the bracket reached), shooting gets at most
 ``SHOOTING_BUDGET_S``, 90 degrees of articulation and 30 Newton steps ("no cycle found near ..."
 otherwise). An engine run that fails makes that engine's status ``failed`` (never a bracket); a
-vehicle without a subcritical Hopf point, or without a predicted cycle at V_c + lambda, raises
-:class:`Fig5NotApplicable`.
+bisection that ends without a threshold for a reason a rerun would not change (a run too short
+to decide, no growing start up to 1.2 rad, its runs spent) makes it ``inconclusive``. The cases
+are run only around a converged threshold (around the midpoint of an open or wide bracket they
+would demonstrate nothing). A vehicle without a subcritical Hopf point, or without a predicted
+cycle (or oscillatory mode) at V_c + lambda > 0, raises :class:`Fig5NotApplicable`.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -46,8 +50,24 @@ RUN_BUDGET_S = 300.0
 """Wall-clock budget [s] of one engine run (a 120 s run takes 0.3-1 s on the bundled vehicles)."""
 
 
+FIG5_DURATION_RANGE_S = (20.0, 3600.0)
+"""Allowed length of each run [s] (exclusive, inclusive): peaks in the first 5 s are ignored and
+a run must then leave the cycle's neighbourhood; at most an hour simulated."""
+
+COMPLETED, TIMEOUT, INCONCLUSIVE, FAILED = "completed", "timeout", "inconclusive", "failed"
+"""An engine's status in the study (see :class:`Fig5Engine`)."""
+
+
 class Fig5NotApplicable(ValueError):
-    """The study cannot apply to this vehicle or loading (no subcritical Hopf point, no cycle)."""
+    """The study cannot apply to this vehicle or loading (no subcritical Hopf point, no cycle).
+
+    ``key``: the parameter that makes it so (``"lambda_mps"``: V_c + lambda is not a speed with
+    an unstable cycle), or None when it is the vehicle itself.
+    """
+
+    def __init__(self, message: str, *, key: str | None = None):
+        super().__init__(message)
+        self.key = key
 
 
 @dataclass(frozen=True)
@@ -69,8 +89,10 @@ class Fig5Case:
 class Fig5Engine:
     """One engine's threshold and cases; ``error`` is set (and the rest empty) if it failed.
 
-    ``status``: ``completed``, ``timeout`` (the budget was spent: the bracket reached and the
-    cases run so far are kept) or ``failed``.
+    ``status``: ``completed`` (a converged threshold and all three cases), ``timeout`` (the
+    budget was spent: the bracket reached and the cases run so far are kept), ``inconclusive``
+    (the bisection ended without converging: the bracket reached, no cases) or ``failed``;
+    ``message`` says why when it is not ``completed``.
     """
 
     engine: str
@@ -79,7 +101,8 @@ class Fig5Engine:
     runs: dict = field(default_factory=dict, repr=False)
     wall_seconds: float = 0.0
     error: str | None = None
-    status: str = "completed"
+    status: str = COMPLETED
+    message: str = ""
 
 
 @dataclass(frozen=True)
@@ -117,20 +140,25 @@ class Fig5Result:
         engines = []
         for e in self.engines:
             entry = {"engine": e.engine, "status": e.status, "error": e.error, "wall_seconds": e.wall_seconds}
+            if e.status != COMPLETED:
+                entry["reason"] = e.message or e.error
             if e.threshold is not None:
                 t = e.threshold
                 entry["message"] = t.message
                 no_decay = f"no decaying start was found ({t.status}: {t.message})"
                 no_growth = f"no growing start was found ({t.status}: {t.message})"
-                number(entry, "threshold_rad", t.threshold_rad, "the bracket has an open end")
+                # An unconverged bracket's midpoint is no threshold: null, with why (the ends are kept).
+                unconverged = f"the bisection did not converge ({t.status}: {t.message})"
+                threshold = t.threshold_rad if t.converged else None
+                number(entry, "threshold_rad", threshold, unconverged)
                 number(entry, "decays_rad", t.decays_rad, no_decay)
                 number(entry, "grows_rad", t.grows_rad, no_growth)
                 entry["converged"] = t.converged
                 entry["bisection_status"] = t.status
                 relative: dict = {}
                 for name, (truth, reason) in truths.items():
-                    value = (t.threshold_rad - truth) / truth if truth else None
-                    number(relative, name, value, reason if not truth else "the bracket has an open end")
+                    value = (threshold - truth) / truth if truth and threshold is not None else None
+                    number(relative, name, value, reason if not truth else unconverged)
                 entry["relative_difference"] = relative
                 entry["bisection_runs"] = [vars(r) for r in t.runs]
                 entry["cases"] = [
@@ -213,7 +241,9 @@ def fig5(
     """Run the Fig. 5 study (see the module docstring); an engine that fails is recorded, not raised.
 
     ``budget_s`` [s]: the wall-clock budget of each engine's bisection and cases. Raises
-    :class:`Fig5NotApplicable` if the study cannot apply to the vehicle.
+    ValueError for a ``lambda_mps`` that is not finite and negative or a ``duration_s`` outside
+    :data:`FIG5_DURATION_RANGE_S`, :class:`Fig5NotApplicable` if the study cannot apply to the
+    vehicle (``key="lambda_mps"`` when V_c + lambda is the reason).
     """
     from combistab.derive import TruncatedSystem, derive, predict, vehicle_parameter_vector
     from combistab.engines import (
@@ -225,8 +255,11 @@ def fig5(
         make_engine,
     )
 
-    if not lambda_mps < 0:
-        raise ValueError(f"lambda must be < 0 m/s (the stable side of V_c), got {lambda_mps!r}")
+    if not (math.isfinite(lambda_mps) and lambda_mps < 0):
+        raise ValueError(f"lambda must be finite and < 0 m/s (the stable side of V_c), got {lambda_mps!r}")
+    low, high = FIG5_DURATION_RANGE_S
+    if not low < duration_s <= high:
+        raise ValueError(f"duration must be > {low:g} s and <= {high:g} s, got {duration_s!r}")
     Deadline(budget_s)  # checks it
     if len(vehicle.units) < 2:
         raise Fig5NotApplicable(
@@ -250,19 +283,34 @@ def fig5(
             f"{vehicle.source}: Fig. 5 needs a subcritical Hopf point (an unstable cycle below V_c): "
             f"{what}: nothing to bisect"
         )
-    order5 = predict(vehicle, order=5)
     speed = critical + lambda_mps
+    if not speed > 0:
+        raise Fig5NotApplicable(
+            f"V = V_c + lambda = {critical:.6g} {lambda_mps:+g} = {speed:.6g} m/s is not a forward speed: "
+            f"lambda must be > {-critical:.6g} m/s for {vehicle.source}",
+            key="lambda_mps",
+        )
+    order5 = predict(vehicle, order=5)
     name = vehicle.units[1].name
     predicted3 = _unstable_cycle_amplitude(order3, speed, name)
     predicted5 = _unstable_cycle_amplitude(order5, speed, name)
     derivation = derive(vehicle, order=3)
     parameters = vehicle_parameter_vector(derivation, vehicle)
-    direction = critical_direction(TruncatedSystem(derivation, parameters).linear(speed))
+    linear = TruncatedSystem(derivation, parameters).linear(speed)
+    try:
+        direction = critical_direction(linear)
+    except ValueError as error:  # its only one: "the linear equations have no oscillatory mode"
+        raise Fig5NotApplicable(
+            f"{vehicle.source}: at V = {speed:.6f} m/s (lambda = {lambda_mps:g} m/s) {error}: no "
+            "direction to disturb along; choose a lambda closer to 0",
+            key="lambda_mps",
+        ) from None
     guess = predicted5 or predicted3
     if guess is None:
         raise Fig5NotApplicable(
             f"{vehicle.source}: no unstable limit cycle is predicted at V = {speed:.6f} m/s "
-            f"(lambda = {lambda_mps:g} m/s): nothing to start the bisection from"
+            f"(lambda = {lambda_mps:g} m/s): nothing to start the bisection from",
+            key="lambda_mps",
         )
     try:
         cycle, cycle_error = (
@@ -288,29 +336,38 @@ def fig5(
                 budget_s=budget_s,
                 run_budget_s=RUN_BUDGET_S,
             )
-            status = "timeout" if threshold.status == "timeout" else "completed"
+            status, message = COMPLETED, ""
+            if not threshold.converged:
+                # No threshold: a timeout is the machine's (a larger budget may converge), any
+                # other end the inputs' (the same runs would end the same way).
+                status = TIMEOUT if threshold.status == "timeout" else INCONCLUSIVE
+                message = f"the bisection did not converge ({threshold.status}: {threshold.message})"
             cases, runs = [], {}
             width = threshold.relative_width if threshold.converged else margin
-            # Without both ends of a bracket there is no threshold to run the cases around.
-            bracketed = np.isfinite(threshold.decays_rad) and np.isfinite(threshold.grows_rad)
-            for label, factor in (
-                ()
-                if not bracketed
-                else (
-                    ("a", small_fraction),
-                    ("b", 1 - max(margin, width)),
-                    ("c", 1 + max(margin, width)),
-                )
-            ):
+            # Only around a converged threshold: the midpoint of an unconverged bracket is none.
+            plan = (
+                [("a", small_fraction), ("b", 1 - max(margin, width)), ("c", 1 + max(margin, width))]
+                if threshold.converged
+                else []
+            )
+            for k, (label, factor) in enumerate(plan):
                 amplitude = factor * threshold.threshold_rad
                 if deadline.spent():
-                    status = "timeout"
+                    done = ", ".join(f"({c.label})" for c in cases)
+                    status = TIMEOUT
+                    message = (
+                        f"the wall-clock budget of {budget_s:g} s was spent after the bisection"
+                        + (f" and case {done}" if done else "")
+                        + f": case{'s' if len(plan) - k > 1 else ''} "
+                        + f"{', '.join(f'({m})' for m, _ in plan[k:])} not run"
+                    )
                     break
                 budget = min(RUN_BUDGET_S, deadline.remaining())
                 run = engine.run(speed, amplitude * direction, duration_s, budget_s=budget)
                 outcome, when = classify(run, amplitude)  # raises on a failed run
                 if run.status is Status.TIMEOUT:
-                    status = "timeout"
+                    status = TIMEOUT
+                    message = message or f"case ({label}) timed out ({run.message})"
                 cases.append(
                     Fig5Case(
                         label,
@@ -324,7 +381,15 @@ def fig5(
                 )
                 runs[label] = run
             results.append(
-                Fig5Engine(engine_name, threshold, cases, runs, time.perf_counter() - start, status=status)
+                Fig5Engine(
+                    engine_name,
+                    threshold,
+                    cases,
+                    runs,
+                    time.perf_counter() - start,
+                    status=status,
+                    message=message,
+                )
             )
         except Exception as error:  # noqa: BLE001 - one engine failing must not lose the others
             results.append(
@@ -332,7 +397,8 @@ def fig5(
                     engine_name,
                     wall_seconds=time.perf_counter() - start,
                     error=f"{type(error).__name__}: {error}",
-                    status="failed",
+                    status=FAILED,
+                    message=f"{type(error).__name__}: {error}",
                 )
             )
     return Fig5Result(
@@ -369,19 +435,23 @@ def fig5_lines(result: Fig5Result) -> list[str]:
     )
     for e in result.engines:
         if e.error is not None:
-            lines.append(f"  {e.engine}: failed: {e.error}")
+            lines.append(f"  {e.engine}: {e.status}: {e.error}")
             continue
         t = e.threshold
+        cost = f"{len(t.runs)} bisection runs, {e.wall_seconds:.1f} s"
+        if not t.converged:
+            # The midpoint of an unconverged bracket is no threshold: no comparison with it.
+            lines.append(
+                f"  {e.engine}: {e.status}: threshold NOT converged ({t.status}: {t.message}); "
+                f"bracket reached [{rad(t.decays_rad)}, {rad(t.grows_rad)}]; {cost}"
+            )
+            continue
         versus = ", ".join(
-            f"{name} {(t.threshold_rad - truth) / truth:+.2%}"
-            for name, truth in truths
-            if truth is not None and t.threshold_rad == t.threshold_rad
+            f"{name} {(t.threshold_rad - truth) / truth:+.2%}" for name, truth in truths if truth is not None
         )
-        state = "" if t.converged else f" (NOT converged, {t.status}: {t.message})"
         lines.append(
-            f"  {e.engine}: threshold {rad(t.threshold_rad)} "
-            f"in [{rad(t.decays_rad)}, {rad(t.grows_rad)}]{state}; vs {versus or 'n/a'}; "
-            f"{len(t.runs)} bisection runs, {e.wall_seconds:.1f} s"
+            f"  {e.engine}: {e.status}: threshold {rad(t.threshold_rad)} "
+            f"in [{rad(t.decays_rad)}, {rad(t.grows_rad)}]; vs {versus or 'n/a'}; {cost}"
         )
         for c in e.cases:
             peak = "no samples" if c.max_phi_rad is None else f"max |phi_1| {c.max_phi_rad:.4f} rad"
@@ -391,4 +461,19 @@ def fig5_lines(result: Fig5Result) -> list[str]:
             )
             if c.validity is not None and c.validity.text():
                 lines.append(f"        {c.validity.text()}")
+        if e.status != COMPLETED:
+            lines.append(f"    {e.status}: {e.message}")
     return lines
+
+
+def fig5_advice(engine: Fig5Engine, *, budget: str, duration: str, lambda_: str) -> str:
+    """What to change for an answer when ``engine`` is ``timeout`` or ``inconclusive`` ("" else),
+    naming the parameters as the caller knows them (``--budget`` or ``budget_s`` ...)."""
+    if engine.status == TIMEOUT:
+        return f"raise {budget}"
+    if engine.status != INCONCLUSIVE:
+        return ""
+    return {
+        "undecided": f"lengthen {duration}: a run near the threshold lingered near the cycle for all of it",
+        "unbracketed": f"choose {lambda_} closer to 0 (a smaller cycle) or check the vehicle: no start grew",
+    }.get(engine.threshold.status, f"lengthen {duration} or choose {lambda_} closer to 0")

@@ -7,55 +7,64 @@ each one run at a time over a pipe, so it always knows which run a worker was ru
 - a worker that dies (``kill -9``, a crash in native code) fails that run only; a fresh worker
   takes its place and the other runs go on (a ``ProcessPoolExecutor`` would break and fail them
   all);
-- workers die with the parent: the kernel sends them SIGKILL when it dies (Linux
-  ``prctl(PR_SET_PDEATHSIG)``; elsewhere a thread watches the parent's pid), so SIGKILL or
-  SIGTERM of ``combistab run`` leaves nothing running;
-- workers ignore SIGINT; on Ctrl-C (``KeyboardInterrupt`` in the parent) the results already
-  sent are stored, the workers are killed, and the interrupt goes on up (exit 130).
+- workers die with the parent, however it ends (:func:`~combistab.engines._child_process.
+  die_with_parent`), and AUTO dies with its worker the same way;
+- the pool has a private temporary folder (the workers' ``TMPDIR``: AUTO's folders go there),
+  removed when the pool ends, so that nothing a killed worker left stays behind;
+- workers ignore SIGINT; on Ctrl-C (``KeyboardInterrupt`` in the parent) or any other error the
+  outcomes already sent are stored, the workers get SIGTERM (they exit through their ``finally``
+  blocks: AUTO killed, folders removed) and SIGKILL after :data:`STOP_GRACE_S`, and the
+  interrupt goes on up (exit 130).
+
+An outcome is read with SIGINT and SIGTERM blocked (``pthread_sigmask``), so an interrupt never
+lands in the middle of one (a half-read stream would be read again as a message: a hang); the
+interrupt is taken as soon as the outcome is complete. Should one arrive there anyway (delivered
+to another thread), that worker's stream is never read again.
 """
 
 from __future__ import annotations
 
-import ctypes
+import contextlib
 import multiprocessing
 import multiprocessing.connection
 import os
+import shutil
 import signal
-import threading
+import tempfile
 import time
 from collections.abc import Callable
 
+from combistab.engines._child_process import die_with_parent
+
 from ._run_execution import RunOutcome, execute_run
 
-PR_SET_PDEATHSIG = 1
-"""prctl(2) option: the signal this process gets when its parent dies (Linux)."""
+STOP_GRACE_S = 1.0
+"""How long stopped workers get, all together, to exit through their ``finally`` blocks [s]."""
 
-PARENT_POLL_S = 0.5
-"""How often a worker without prctl checks that its parent is alive [s]."""
+REMOVE_TRIES = 20
+"""Attempts at removing the pool's temporary folder, :data:`REMOVE_PAUSE_S` apart (a killed
+worker's AUTO process may still be finishing a write while it dies)."""
 
+REMOVE_PAUSE_S = 0.02
+"""The pause between two attempts at removing the pool's temporary folder [s]."""
 
-def _watch_parent(parent_pid: int) -> None:
-    while os.getppid() == parent_pid:
-        time.sleep(PARENT_POLL_S)
-    os._exit(1)
-
-
-def _die_with_parent(parent_pid: int) -> None:
-    """Make this process end when ``parent_pid`` (its parent) does, however the parent ends."""
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        if libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) != 0:
-            raise OSError(ctypes.get_errno(), "prctl failed")
-    except (OSError, AttributeError):  # not Linux: poll instead
-        threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
-    if os.getppid() != parent_pid:  # the parent died before prctl took effect
-        os._exit(1)
+_DEFERRED = {signal.SIGINT, signal.SIGTERM}
 
 
-def _serve(connection: multiprocessing.connection.Connection, parent_pid: int) -> None:
-    """A worker's loop: receive a run spec, send back its outcome; ``None`` ends it."""
-    _die_with_parent(parent_pid)
+def _terminate(signum, frame) -> None:
+    raise SystemExit(128 + signum)
+
+
+def _serve(connection: multiprocessing.connection.Connection, parent_pid: int, temporary: str) -> None:
+    """A worker's loop: receive a run spec, send back its outcome; ``None`` ends it.
+
+    Temporary files go to ``temporary`` (the pool's folder); SIGTERM exits through the
+    ``finally`` blocks of the run in progress."""
+    die_with_parent(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and ends the workers
+    signal.signal(signal.SIGTERM, _terminate)
+    os.environ["TMPDIR"] = temporary  # for AUTO's compilers too
+    tempfile.tempdir = temporary
     while True:
         try:
             spec = connection.recv()
@@ -75,38 +84,80 @@ def _exit_reason(exit_code: int | None) -> str:
     return f"exit code {exit_code}"
 
 
-class _Worker:
-    """One spawned worker process and the run it is running (``spec``, None when idle)."""
+@contextlib.contextmanager
+def _interrupts_deferred():
+    """SIGINT and SIGTERM wait (blocked) until the block ends, then are taken at once."""
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _DEFERRED)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
-    def __init__(self, context):
+
+class _Worker:
+    """One spawned worker process, the run it is running (``spec``, None when idle) and the
+    outcome received for it but not yet stored (``received``)."""
+
+    def __init__(self, context, temporary: str):
         self.connection, child = context.Pipe()
         self.process = context.Process(
-            target=_serve, args=(child, os.getpid()), name="combistab-worker", daemon=True
+            target=_serve, args=(child, os.getpid(), temporary), name="combistab-worker", daemon=True
         )
         self.process.start()
         child.close()
         self.spec: dict | None = None
+        self.received: RunOutcome | None = None
+        self.broken = False  # a read was cut off: what follows in the stream is no message
 
-    def outcome(self) -> RunOutcome | None:
-        """The outcome it sent, or None if it died instead (its pipe closed without one)."""
-        try:
-            if self.connection.poll():
-                return self.connection.recv()
-        except (EOFError, OSError):
-            pass
-        return None
-
-    def stop(self, *, kill: bool) -> None:
-        if not kill:
+    def receive(self) -> bool:
+        """Read the outcome it sent, if one is there, into ``received``; False if none is (it
+        died instead: its pipe closed without one)."""
+        if self.broken:
+            return False
+        self.broken = True
+        with _interrupts_deferred():
             try:
-                self.connection.send(None)
-            except OSError:
-                kill = True
-            self.process.join(timeout=5)
+                if self.connection.poll():
+                    self.received = self.connection.recv()
+            except (EOFError, OSError):
+                self.received = None
+            self.broken = False
+        return self.received is not None
+
+    def stop(self) -> None:
+        """Ask it to end after its run (the batch is done) and wait for it."""
+        try:
+            self.connection.send(None)
+        except OSError:
+            pass
+        self.process.join(timeout=5)
+        self.kill()
+
+    def kill(self) -> None:
         if self.process.is_alive():
             self.process.kill()
             self.process.join(timeout=5)
         self.connection.close()
+
+
+def _terminate_all(workers: list[_Worker]) -> None:
+    """SIGTERM to every worker, :data:`STOP_GRACE_S` in all to exit, then SIGKILL."""
+    for worker in workers:
+        if worker.process.is_alive():
+            worker.process.terminate()
+    deadline = time.monotonic() + STOP_GRACE_S
+    for worker in workers:
+        worker.process.join(timeout=max(0.0, deadline - time.monotonic()))
+    for worker in workers:
+        worker.kill()
+
+
+def _remove(folder: str) -> None:
+    for _ in range(REMOVE_TRIES):
+        shutil.rmtree(folder, ignore_errors=True)
+        if not os.path.exists(folder):
+            return
+        time.sleep(REMOVE_PAUSE_S)
 
 
 def run_in_pool(specs: list[dict], jobs: int, store: Callable[[RunOutcome], None]) -> None:
@@ -115,9 +166,10 @@ def run_in_pool(specs: list[dict], jobs: int, store: Callable[[RunOutcome], None
     context = multiprocessing.get_context("spawn")
     waiting = list(reversed(specs))
     workers: list[_Worker] = []
+    temporary = tempfile.mkdtemp(prefix="combistab-pool-")
     interrupted = True
     try:
-        workers = [_Worker(context) for _ in range(min(jobs, len(specs)))]
+        workers = [_Worker(context, temporary) for _ in range(min(jobs, len(specs)))]
         while waiting or any(w.spec is not None for w in workers):
             for worker in workers:
                 if worker.spec is None and waiting:
@@ -131,23 +183,34 @@ def run_in_pool(specs: list[dict], jobs: int, store: Callable[[RunOutcome], None
             for index, worker in enumerate(workers):
                 if worker.spec is None:
                     continue
-                outcome = worker.outcome()
-                if outcome is not None:
-                    worker.spec = None
-                    store(outcome)
+                if worker.receive():
+                    store(worker.received)
+                    worker.spec = worker.received = None
                 elif not worker.process.is_alive():
                     spec, reason = worker.spec, _exit_reason(worker.process.exitcode)
                     worker.spec = None
-                    worker.stop(kill=True)
+                    worker.kill()
                     if waiting:  # a fresh worker takes its place
-                        workers[index] = _Worker(context)
+                        workers[index] = _Worker(context, temporary)
                     document = {"error": f"the worker process running it died ({reason})"}
                     store(RunOutcome(spec["run_id"], "failed", document))
         interrupted = False
     finally:
-        if interrupted:  # Ctrl-C or an error: keep what finished, then end every worker now
-            for worker in workers:
-                if worker.spec is not None and (outcome := worker.outcome()) is not None:
-                    store(outcome)
-        for worker in workers:
-            worker.stop(kill=interrupted)
+        try:
+            if interrupted:  # Ctrl-C, SIGTERM or an error: keep what finished, then end every worker
+                with _interrupts_deferred():
+                    for worker in workers:
+                        if worker.spec is None:
+                            continue
+                        try:
+                            if worker.received is not None or worker.receive():
+                                store(worker.received)  # again if the interrupt cut it short
+                        except Exception:  # noqa: BLE001 - a run not kept; the interrupt goes on up
+                            pass
+                        worker.spec = worker.received = None
+                    _terminate_all(workers)
+            else:
+                for worker in workers:
+                    worker.stop()
+        finally:
+            _remove(temporary)

@@ -80,7 +80,7 @@ def _vehicle_file(spec: dict[str, Any]) -> Iterator[Path]:
 
 def _predict(spec, vehicle) -> tuple[str, dict, dict]:
     from combistab.derive import TruncatedSystem, derive, predict, vehicle_parameter_vector
-    from combistab.engines._validity import prediction_validity
+    from combistab.engines import prediction_validity
 
     parameters = spec["parameters"]
     speed_range = tuple(parameters["speed_range_mps"])
@@ -190,7 +190,7 @@ def _onset(spec, vehicle) -> tuple[str, dict, dict]:
 
 
 def _fig5(spec, vehicle) -> tuple[str, dict, dict]:
-    from ._fig5 import Fig5NotApplicable, fig5
+    from ._fig5 import Fig5NotApplicable, fig5, fig5_advice
 
     p = spec["parameters"]
     try:
@@ -211,12 +211,13 @@ def _fig5(spec, vehicle) -> tuple[str, dict, dict]:
         arrays[f"case_{label}_t"] = run.t
         arrays[f"case_{label}_x"] = run.x
     document = study.document()
-    if engine.status == "timeout":  # a result with the bracket reached (kept; a larger budget_s reruns)
-        document["reason"] = (
-            engine.threshold.message
-            if engine.threshold.status == "timeout"
-            else f"the wall-clock budget of {p['budget_s']:g} s was spent while running the cases"
+    # timeout (rerun on resume: the budget is the machine's) and inconclusive (kept: the same runs
+    # would end the same way) keep the bracket reached; only a converged threshold is completed.
+    if engine.status != "completed":
+        advice = fig5_advice(
+            engine, budget="[fig5] budget_s", duration="[fig5] duration_s", lambda_="[fig5] lambdas_mps"
         )
+        document["reason"] = engine.message + (f"; {advice}" if advice else "")
     return engine.status, document, arrays
 
 
@@ -226,25 +227,18 @@ def _cycles(spec, vehicle) -> tuple[str, dict, dict]:
 
     speed_range = spec["parameters"]["speed_range_mps"]
     options = {"speed_range_mps": tuple(speed_range)} if speed_range else {}
-    # Exact cycles (AUTO's labelled solutions) where the report compares them with the normal form.
+    if len(vehicle.units) < 2:
+        raise NotApplicable("a single unit has no articulation angle, no Hopf point: nothing to continue")
+    # AUTO runs whatever the prediction says (on a loading predicted stable, AUTO finding no Hopf
+    # point either is the independent check of that); where a flutter is predicted, AUTO also
+    # labels the exact cycles that the report compares with the normal form.
     prediction = predict(vehicle, order=3, **options).critical
-    critical = prediction.speed_mps
-    if critical is None or prediction.instability != "flutter":
+    if prediction.speed_mps is not None and prediction.instability == "flutter":
         low, high = prediction.speed_range_mps
-        what = (
-            "stable"
-            if critical is None and not prediction.unstable_at_lowest_speed
-            else (
-                f"{prediction.instability} at V_c = {critical:.6g} m/s"
-                if critical is not None
-                else f"unstable ({prediction.instability}) throughout"
-            )
-        )
-        raise NotApplicable(f"no Hopf point in {low:g} to {high:g} m/s ({what}): nothing to continue")
-    if critical is not None:
-        low, high = speed_range or (1.0, 60.0)
         options["labelled_speeds_mps"] = tuple(
-            critical + offset for offset in COMPARISON_OFFSETS_MPS if low < critical + offset < high
+            prediction.speed_mps + offset
+            for offset in COMPARISON_OFFSETS_MPS
+            if low < prediction.speed_mps + offset < high
         )
     result = continuation(vehicle, **options)
     if result.exit_status != 0:  # a failed run: the batch retries it

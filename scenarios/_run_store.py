@@ -7,7 +7,9 @@ Layout (``DIR``)::
     DIR/runs/<run_id>.json                 one per finished run: spec, digest, status, document,
                                            the sha256 of its .npz and of the record itself
     DIR/runs/<run_id>.npz                  its time histories (if any)
-    DIR/batch.json                         the index: every run's status, wall time, and totals
+    DIR/batch.json                         the index: every run's status, digest, wall time,
+                                           and totals; removed when a batch starts, written
+                                           when it ends (so it never describes a mixed folder)
 
 Every file is written atomically (a temporary file renamed into place), the .npz before the
 .json. On resume a stored run is trusted only if its record parses, is complete, matches its own
@@ -35,7 +37,9 @@ from ._scenario import RunSpec
 MARKER = ".combistab-batch"
 """The file that makes a folder a combistab batch folder (see :func:`check_out_folder`)."""
 
-STATUSES = ("completed", "diverged", "timeout", "failed", NOT_APPLICABLE)
+STATUSES = ("completed", "diverged", "timeout", "inconclusive", "failed", NOT_APPLICABLE)
+"""Every status a stored run may have (``inconclusive``: a search that ended without its answer
+for a reason a rerun would not change, e.g. a Fig. 5 bisection whose runs were too short)."""
 
 RECORD_KEYS = (
     "run_id",
@@ -104,6 +108,9 @@ def prepare_folder(out_dir: Path, *, scenario_source: Path, vehicle_path: Path, 
     _check_writable(out_dir)
     _check_writable(runs_dir)
     write_text_atomic(out_dir / MARKER, json_text({"scenario": name}))
+    # The index describes a finished batch: from now until this one ends, the folder may hold
+    # runs of two versions of the inputs, and `combistab report` must refuse it.
+    (out_dir / "batch.json").unlink(missing_ok=True)
     for source, copy in ((scenario_source, "scenario.toml"), (vehicle_path, "vehicle.toml")):
         target = out_dir / copy
         if target.exists() and target.samefile(source):  # run from the batch folder's own copy
@@ -213,8 +220,11 @@ def damaged_runs(out_dir: Path) -> list[str]:
     problems = []
     for entry in entries:
         record, problem = read_stored_run(out_dir / "runs", entry["run_id"])
+        path = out_dir / "runs" / f"{entry['run_id']}.json"
         if problem is not None:
             problems.append(problem)
         elif record is None:
-            problems.append(f"{out_dir / 'runs' / entry['run_id']}.json: missing")
+            problems.append(f"{path}: missing")
+        elif record["digest"] != entry.get("digest"):  # a run of other inputs than the index's
+            problems.append(f"{path}: not the run the index lists (digest {record['digest']}, index {entry.get('digest')})")
     return problems

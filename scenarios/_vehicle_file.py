@@ -20,7 +20,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from combistab.engines import TYRE_MODELS
+from combistab.engines._tyre import TYRE_MODELS  # the tyre plug-in registry alone (no engine)
 
 from ._key_paths import with_value
 from ._problems import MISSING, InputFileError, Problem

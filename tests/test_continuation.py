@@ -257,6 +257,9 @@ def test_hopf_point_is_the_predicted_critical_speed(semitrailer):
     # equations; measured 1.1e-10 (AUTO's 11 printed digits).
     assert hopf.speed_mps == pytest.approx(prediction.critical.speed_mps, rel=1e-6)
     assert hopf.frequency_rad_s == pytest.approx(prediction.critical.frequency_rad_s, rel=1e-6)
+    # Calibrated (issue 16): ~10x the measured (2026-12-15) +1.1e-10 in V_c, -5.2e-11 in omega.
+    assert hopf.speed_mps == pytest.approx(prediction.critical.speed_mps, rel=1e-9)
+    assert hopf.frequency_rad_s == pytest.approx(prediction.critical.frequency_rad_s, rel=5e-10)
     assert hopf.stability == "lost"
 
 
@@ -282,6 +285,10 @@ def test_auto_agrees_with_shooting_at_three_speeds(semitrailer):
         # rtol 1e-12 with Newton to 1e-10; measured <= 7e-9 in amplitude, 1e-11 in period.
         assert abs(c.period_relative_difference) < 1e-6
         assert abs(c.amplitude_relative_difference["semitrailer"]) < 1e-6
+        # Calibrated (issue 16): ~5x the largest measured (2026-12-15) at 20, 22, 24 m/s: period
+        # 8.7e-12, -1.3e-11, -1.2e-11; amplitude -6.4e-9, 2.1e-11, 3.4e-10.
+        assert abs(c.period_relative_difference) < 1e-10
+        assert abs(c.amplitude_relative_difference["semitrailer"]) < 3e-8
 
 
 def test_amplitude_error_of_the_prediction_shrinks_linearly(semitrailer):
@@ -353,9 +360,13 @@ def test_twin_generalized_hopf_loading_matches_the_prediction(twin_generalized_h
     # d_0, so d_0 moves by ~1e-6 m; the prediction's K3 uses exact Taylor coefficients and Brent
     # to 1e-10 m. Measured 3.1e-6 m.
     assert d0 == pytest.approx(predicted.value, abs=1e-4)
+    # Calibrated (issue 16): 3x the measured -3.1e-6 m (2026-12-15).
+    assert d0 == pytest.approx(predicted.value, abs=1e-5)
     # The Hopf speed there: the same eigenvalue crossing (1e-6 as for V_c), at d_0 +- 1e-4 m
     # (dV_c/dd ~ 0.9 m/s per m moves it by < 1e-4 m/s, 4e-6 relative).
     assert speed == pytest.approx(predicted.critical_speed_mps, rel=1e-5)
+    # Calibrated (issue 16): 4x the measured +1.2e-7 relative (d_0's 3e-6 m times dV_c/dd).
+    assert speed == pytest.approx(predicted.critical_speed_mps, rel=5e-7)
     # Subcritical (AUTO's test function > 0) on the side where the prediction's K3 > 0.
     locus = result.locus
     side = np.sign(predicted.dK3_dd) * (locus.loading - d0)
@@ -373,6 +384,9 @@ def test_twin_fold_speed_converges_to_the_order5_prediction(derived, twin_genera
     derivation5, _ = derived("a_double", 5)
     path = bundled_vehicle("a_double")
     ratios = []
+    # Calibrated bounds (issue 16): 1.3x the measured (2026-12-15) relative errors of V_n - V_c
+    # and of the fold amplitude at each loading (deterministic: the O(d - d_0) truncation error).
+    measured = {-5.6: (7.06e-2, 1.94e-2), -5.7: (4.83e-2, 1.31e-2), -5.75: (3.51e-2, 9.42e-3)}
     # On the subcritical side of d_0 (K3 > 0, K5 < 0) the order-5 normal form has a fold below V_c.
     for loading in (-5.6, -5.7, -5.75):
         vehicle = load_vehicle(path, overrides={TWIN_KEY: loading})
@@ -401,6 +415,7 @@ def test_twin_fold_speed_converges_to_the_order5_prediction(derived, twin_genera
         # The fold is within a few percent of the predicted one this close to d_0 (measured 3.5 to
         # 7 % in V_n - V_c, < 2 % in amplitude).
         assert error < 0.1 and abs(amplitude_error) < 0.05
+        assert error < 1.3 * measured[loading][0] and abs(amplitude_error) < 1.3 * measured[loading][1]
     # Linear convergence: error / |d - d_0| is the same constant up to the next order (measured
     # 0.27, 0.30, 0.32 at 0.26, 0.16, 0.11 m from d_0); a factor 1.5 allows for that next order.
     assert max(ratios) / min(ratios) < 1.5

@@ -32,6 +32,27 @@ def native(vehicle):
     return make_engine("native", vehicle)
 
 
+@pytest.fixture(scope="module")
+def exudyn_half_step(vehicle):
+    return make_engine("exudyn", vehicle, step_s=2.5e-3)
+
+
+STEP_ERROR_FACTOR = 1.05
+"""Calibrated bounds (issue 16) on Exudyn against native: the difference must be Exudyn's own
+step error, estimated as e(h) = 4/3 |y_h - y_{h/2}| (GeneralizedAlpha is second order), and
+nothing else. Measured 2026-12-15 in every case below: difference / estimate = 1.0000 (1.0001
+for the A-double at 0.1 rad), native's own error being ~1e-9 of it; 5 % leaves 50x that. The
+issue's yaw inertia x 1.0001 gives a ratio of 4.6 to 30."""
+
+
+def step_error(engine, half_step, speed, initial, columns=(0,)):
+    """4/3 max |y_h - y_{h/2}| over ``columns`` of the state, and the h-step run's states."""
+    full = engine.run(speed, initial, 60.0, outputs=False)
+    half = half_step.run(speed, initial, 60.0, outputs=False)
+    columns = list(columns)
+    return 4 / 3 * np.max(np.abs(full.x[:, columns] - half.x[:, columns])), full
+
+
 def speed_along_heading(recording) -> np.ndarray:
     """Velocity of unit 0's mass centre along its x axis [m/s], from Exudyn's recorded nodes."""
     heading = recording.coordinates[:, 0, 2]
@@ -74,28 +95,33 @@ def test_run_completes_with_the_speed_held_and_the_hitch_closed(exudyn, vehicle)
 
 @pytest.mark.parametrize("speed", [24.0, 24.4])
 @pytest.mark.parametrize("disturbance", ["phi_1", "dphi_1"])
-def test_articulation_agrees_with_native_near_the_critical_speed(exudyn, native, speed, disturbance):
+def test_articulation_agrees_with_native_near_the_critical_speed(
+    exudyn, exudyn_half_step, native, speed, disturbance
+):
     # V_c = 24.2062 m/s: one speed just stable, one just unstable; 0.01 rad or 0.01 rad/s.
     initial = np.zeros(4)
     initial[exudyn.state_names.index(disturbance)] = 0.01
-    result, reference = (
-        exudyn.run(speed, initial, 60.0, outputs=False),
-        native.run(speed, initial, 60.0, outputs=False),
-    )
+    own_error, result = step_error(exudyn, exudyn_half_step, speed, initial)
+    reference = native.run(speed, initial, 60.0, outputs=False)
     assert result.status is Status.COMPLETED and np.array_equal(result.t, reference.t)
+    difference = np.max(np.abs(result.state("phi_1") - reference.state("phi_1")))
     # The issue's 1e-5 rad over 60 s (1e-3 of the 0.01 amplitude); measured 2.5e-6 to 7.5e-6.
-    assert np.max(np.abs(result.state("phi_1") - reference.state("phi_1"))) < 1e-5
+    assert difference < 1e-5
+    assert difference <= STEP_ERROR_FACTOR * own_error  # calibrated, see STEP_ERROR_FACTOR
 
 
-def test_large_articulation_agrees_with_native(exudyn, native):
+def test_large_articulation_agrees_with_native(exudyn, exudyn_half_step, native):
     # 0.2 rad at 22 m/s decays over 60 s without reaching the jackknife (at 24 m/s it escapes
     # past the unstable limit cycle, where any error is amplified and no bound is meaningful).
-    result, reference = exudyn.run(22.0, [0.2, 0, 0, 0], 60.0), native.run(22.0, [0.2, 0, 0, 0], 60.0)
+    own_error, result = step_error(exudyn, exudyn_half_step, 22.0, [0.2, 0, 0, 0])
+    reference = native.run(22.0, [0.2, 0, 0, 0], 60.0)
     assert result.status is Status.COMPLETED
+    difference = np.max(np.abs(result.state("phi_1") - reference.state("phi_1")))
     # The integrator's phase error scales with the amplitude (for the tyre nonlinearity too, whose
     # frequency shift is a smooth function of it): the small-disturbance bound, 1e-3 of the
     # amplitude, is 2e-4 rad at 0.2 rad. Measured 3.7e-5.
-    assert np.max(np.abs(result.state("phi_1") - reference.state("phi_1"))) < 2e-4
+    assert difference < 2e-4
+    assert difference <= STEP_ERROR_FACTOR * own_error  # calibrated (measured ratio 1.0000)
 
 
 def test_growth_rates_equal_the_critical_eigenvalue(exudyn, derived):
@@ -110,6 +136,9 @@ def test_growth_rates_equal_the_critical_eigenvalue(exudyn, derived):
         # The issue's 1e-4 1/s (as for native). GeneralizedAlpha's numerical damping at
         # omega h = 0.008 is third order in omega h (~1e-6 1/s); measured 2e-7 to 1.5e-6 1/s.
         assert rate.sigma_per_s == pytest.approx(critical.real, abs=1e-4)
+        # Calibrated (issue 16): 1e-5 1/s, 7x the largest measured (+1.46e-6 at 22 m/s); the
+        # issue's yaw inertia x 1.0001 gives +6.5e-5.
+        assert rate.sigma_per_s == pytest.approx(critical.real, abs=1e-5)
 
 
 def test_outputs_agree_with_natives_generated_functions(exudyn, native):
@@ -201,6 +230,8 @@ def test_a_double_agrees_with_native():
     initial = np.zeros(8)
     initial[0] = 0.01
     # 25.5 m/s: just below its V_c of 25.8 m/s, where the slowest mode hardly decays in 60 s.
+    half_step = make_engine("exudyn", vehicle, step_s=2.5e-3)
+    own_error, _ = step_error(exudyn, half_step, 25.5, initial, columns=(0, 1, 2))
     result, reference = exudyn.run(25.5, initial, 60.0), native.run(25.5, initial, 60.0)
     assert result.status is Status.COMPLETED and result.x.shape == reference.x.shape == (6001, 8)
     # Looser than the semitrailer's 1e-5: the A-double's critical mode is faster (2.0 vs 1.68
@@ -208,6 +239,8 @@ def test_a_double_agrees_with_native():
     # 1.5x the disturbance: 1e-5 * 1.7 * 1.5 = 2.5e-5 rad. Measured 8.5e-6 (phi_3).
     for name in ("phi_1", "phi_2", "phi_3"):
         assert np.max(np.abs(result.state(name) - reference.state(name))) < 2.5e-5, name
+    # Calibrated: Exudyn's own step error and nothing else (measured ratio 1.0000).
+    assert np.max(np.abs(result.x[:, :3] - reference.x[:, :3])) <= STEP_ERROR_FACTOR * own_error
     speed = speed_along_heading(exudyn.last_recording)
     assert np.max(np.abs(speed - 25.5)) < 1e-8
     hitches = exudyn.last_recording.hitches
@@ -231,13 +264,20 @@ def test_a_double_agrees_with_native_above_its_critical_speed_and_at_large_ampli
     exudyn, native = make_engine("exudyn", vehicle), make_engine("native", vehicle)
     kick = np.zeros(8)
     kick[exudyn.state_names.index("dphi_1")] = 0.01
-    result, reference = exudyn.run(26.0, kick, 60.0), native.run(26.0, kick, 60.0)
+    half_step = make_engine("exudyn", vehicle, step_s=2.5e-3)
+    own_error, result = step_error(exudyn, half_step, 26.0, kick, columns=(0, 1, 2))
+    reference = native.run(26.0, kick, 60.0)
     # As in test_a_double_agrees_with_native (growing slowly, peak 0.0124 rad); measured 1.3e-5.
     assert np.max(np.abs(result.x[:, :3] - reference.x[:, :3])) < 2.5e-5
+    # Calibrated: Exudyn's own step error and nothing else (measured ratio 1.0000).
+    assert np.max(np.abs(result.x[:, :3] - reference.x[:, :3])) <= STEP_ERROR_FACTOR * own_error
     large = np.zeros(8)
     large[0] = 0.1
-    result, reference = exudyn.run(25.0, large, 60.0), native.run(25.0, large, 60.0)
+    own_error, result = step_error(exudyn, half_step, 25.0, large, columns=(0, 1, 2))
+    reference = native.run(25.0, large, 60.0)
     # The bound scales with the amplitude (see test_large_articulation_agrees_with_native): the
     # A-double's 2.5e-5 at 0.01 rad is 2.5e-3 of the amplitude; the rear articulation swings to
     # 0.67 rad, so 1.7e-3 rad. Measured 2.4e-4.
     assert np.max(np.abs(result.x[:, :3] - reference.x[:, :3])) < 1.7e-3
+    # Calibrated: Exudyn's own step error and nothing else (measured ratio 1.0001).
+    assert np.max(np.abs(result.x[:, :3] - reference.x[:, :3])) <= STEP_ERROR_FACTOR * own_error

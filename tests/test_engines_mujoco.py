@@ -128,6 +128,10 @@ def test_near_critical_speed_agrees_with_native_and_holds_the_speed(engine, nati
     # 0.01 rad oscillation (it drops ~20x at h = 0.005: fourth order).
     assert np.max(np.abs(result.state("phi_1") - reference.state("phi_1"))) < 1e-5
     assert np.max(np.abs(result.x - reference.x)) < 1e-5
+    # Calibrated (issue 16), ~3x the measured (2026-12-15): phi_1 3.8e-10 and 5.3e-10 rad, all
+    # states 4.3e-9 and 6.0e-9 (v, in m/s, and the rates are larger than phi_1).
+    assert np.max(np.abs(result.state("phi_1") - reference.state("phi_1"))) < 1.5e-9
+    assert np.max(np.abs(result.x - reference.x)) < 2e-8
     # The issue's bound on the forward speed, after each step's projection: rounding only.
     assert result.cost["max_speed_error_mps"] < 1e-8
     # What one step drifts before it is projected away: measured 1.4e-13 m/s, the constraint
@@ -174,6 +178,9 @@ def test_growth_rates_equal_the_critical_eigenvalue(engine, vehicle):
         # The issue's 1e-4 1/s (measured within 6e-7): peaks after 10 s, when the faster modes
         # (Re < -2.3 1/s) have decayed by e^-23; the nonlinear share at 1e-4 rad/s is ~1e-8.
         assert rate.sigma_per_s == pytest.approx(critical.real, abs=1e-4)
+        # Calibrated (issue 16): 5x the largest measured, +5.7e-7 1/s at 26 m/s (as native's: the
+        # peak fit's own error; +4.9e-10 and +6.2e-9 at 22 and 24 m/s).
+        assert rate.sigma_per_s == pytest.approx(critical.real, abs=3e-6)
 
 
 def assert_same_outputs(engine, speed, reference):
@@ -325,6 +332,8 @@ def test_a_sample_step_that_is_not_a_multiple_of_the_step(engine, native):
     assert result.cost["steps"] == 3 * 200 and len(result.t) == 201
     # A smaller step than 0.01 s over 5 s at 0.02 rad: RK4's error ~1e-10 rad; 1e-8 leaves 100x.
     assert np.max(np.abs(result.x - reference.x)) < 1e-8
+    # Calibrated (issue 16): 3x the measured 3.3e-10.
+    assert np.max(np.abs(result.x - reference.x)) < 1e-9
 
 
 def test_bad_options_are_named(vehicle):
@@ -345,5 +354,7 @@ def test_a_double_runs_and_agrees_with_native(a_double):
     assert result.status is Status.COMPLETED and result.states == reference.states
     # The issue's 1e-5 on every articulation angle; measured 2e-10 to 5e-10 rad.
     assert np.max(np.abs(result.x[:, :3] - reference.x[:, :3])) < 1e-5
+    # Calibrated (issue 16): 3x the measured 4.6e-10 rad (2026-12-15).
+    assert np.max(np.abs(result.x[:, :3] - reference.x[:, :3])) < 1.5e-9
     assert result.cost["max_speed_error_mps"] < 1e-8  # the issue's bound, measured 1e-12
     assert_same_outputs(engine, 25.0, reference)

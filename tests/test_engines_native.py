@@ -112,6 +112,21 @@ def test_truncated_engine_agrees_for_small_and_departs_for_large_disturbances(na
     assert np.max(np.abs(trunc_large.x - full_large.x)) > 1e-2 * np.max(np.abs(full_large.x))
 
 
+@pytest.mark.parametrize("order", [3, 5])
+def test_truncated_engines_field_is_the_generated_truncated_rhs(vehicle, rng, order):
+    # The engine assembles A y + B a3(y) + C a5(y) from the generated coefficients itself; the
+    # generated rhs() is the reference. Same sums of the same products: round-off, ~1e-16 of
+    # the largest term; 1e-12 of |y'| leaves 1e4. (A 1e-3 error in the cubic terms is 1e-3 of
+    # their share, ~1e-2 of |y'| at these states: 1e-5, far above.)
+    engine = make_engine("truncated", vehicle, order=order)
+    derivation = derive(vehicle, order=order)
+    p = vehicle_parameter_vector(derivation, vehicle)
+    for _ in range(10):
+        speed, y = rng.uniform(10.0, 35.0), rng.uniform(-0.3, 0.3, 4)
+        expected = derivation.truncated.rhs(y, speed, p)
+        np.testing.assert_allclose(engine._field(speed)(y), expected, rtol=0, atol=1e-12 * np.max(np.abs(expected)))
+
+
 @pytest.mark.parametrize("name", ["native", "truncated"])
 def test_onset_speed_equals_the_predicted_critical_speed(name, vehicle):
     from combistab.derive import predict
@@ -124,6 +139,9 @@ def test_onset_speed_equals_the_predicted_critical_speed(name, vehicle):
     assert abs(onset.onset_speed_mps - predicted) <= 1e-3 * predicted
     assert abs(onset.onset_speed_mps - predicted) <= 3 * onset.uncertainty_mps
     assert onset.uncertainty_mps < 1e-3
+    # Calibrated (issue 16): 10x the measured, deterministic error of the fit, -1.254e-8
+    # relative for both (2026-12-15).
+    assert abs(onset.onset_speed_mps - predicted) / predicted < 1.3e-7
     speeds = [v for v, _ in onset.samples]
     sigmas = [s for _, s in onset.samples]
     assert min(speeds) < onset.onset_speed_mps < max(speeds) and min(sigmas) < 0 < max(sigmas)
@@ -141,6 +159,9 @@ def test_growth_rate_equals_the_critical_eigenvalue(native, vehicle):
         # The issue's 1e-4 1/s: peaks after 10 s, when the faster modes (Re < -2.8 1/s) have
         # decayed by e^-28; the nonlinear share at 1e-4 rad/s is ~1e-8 relative.
         assert rate.sigma_per_s == pytest.approx(critical.real, abs=1e-4)
+        # Calibrated (issue 16): 5x the largest measured, +5.7e-7 1/s at 26 m/s (the peak fit's
+        # own error while the mode grows; -1.4e-9 and +5.9e-9 at 22 and 24 m/s).
+        assert rate.sigma_per_s == pytest.approx(critical.real, abs=3e-6)
 
 
 def test_cli_simulate_and_onset(tmp_path):

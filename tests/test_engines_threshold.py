@@ -114,10 +114,16 @@ def test_native_threshold_matches_the_unstable_cycle(study):
     # terms, O(a^2) relative, a^2 = 2.6 % at a = 0.16 rad; so the threshold on the ray lies
     # within about that of the cycle amplitude (measured 0.05 %), plus the bisection's 0.2 %.
     assert native.threshold.threshold_rad == pytest.approx(study.cycle_rad, rel=3e-2)
+    # Calibrated (issue 16): 5e-3, 6x the measured +8.0e-4 (2026-12-15; the bracket itself is
+    # 1.9e-3 wide, so its midpoint can lie up to 1e-3 from the ray's threshold).
+    assert native.threshold.threshold_rad == pytest.approx(study.cycle_rad, rel=5e-3)
     # The order-5 normal form adds the next term of the amplitude expansion in V_c - V, so its
     # error is of higher order than order 3's (8 % here); 2 % allows for that next term at
     # 2 m/s below V_c (0.6 % measured).
     assert study.predicted_order5_rad == pytest.approx(study.cycle_rad, rel=2e-2)
+    # Calibrated (issue 16): the truncation error measured +6.15e-3 (order 3: -8.38e-2); the
+    # next term of the expansion is deterministic, so 1.3x of it: 8e-3.
+    assert study.predicted_order5_rad == pytest.approx(study.cycle_rad, rel=8e-3)
     assert abs(study.predicted_order3_rad - study.cycle_rad) > abs(
         study.predicted_order5_rad - study.cycle_rad
     )

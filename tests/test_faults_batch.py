@@ -836,3 +836,45 @@ def test_a_shipped_vehicle_that_does_not_match_its_digest_is_not_run(tmp_path):
         f"ShippedInputError: {VEHICLE}: the shipped vehicle text has digest "
     )
     assert outcome.document["error"].endswith(f", the client's file {spec.vehicle_digest}")
+
+
+def test_report_refuses_a_folder_whose_resume_was_interrupted(stored_batch, tmp_path):
+    """An interrupted resume after an input change left the old index beside runs of the new
+    inputs, and `report` rendered the mixture with exit 0. A starting batch removes the index."""
+    from combistab.scenarios._run_store import prepare_folder
+
+    scenario, out = stored_batch
+    loaded = load_scenario(scenario)
+    assert (out / "batch.json").exists()
+    # What `combistab run` does first, before its first run (here: interrupted right after).
+    prepare_folder(out, scenario_source=loaded.source, vehicle_path=loaded.vehicle_path, name=loaded.name)
+    report = subprocess.run([*COMBISTAB, "report", str(out), "--no-recording"], capture_output=True, text=True)
+    assert report.returncode == 2
+    assert "the batch did not finish (no batch.json)" in report.stderr
+
+
+def test_report_refuses_a_run_that_is_not_the_one_its_index_lists(stored_batch):
+    """An intact record of other inputs (its own checksum right) under a finished index."""
+    from combistab.scenarios._run_store import _checksum
+
+    _, out = stored_batch
+    path = out / "runs" / "predict.json"
+    record = json.loads(path.read_text())
+    record["digest"] = "0" * 16  # the run of another vehicle text, say
+    record["checksum"] = _checksum(record)
+    path.write_text(json.dumps(record))
+    report = subprocess.run([*COMBISTAB, "report", str(out), "--no-recording"], capture_output=True, text=True)
+    assert report.returncode == 2
+    assert "predict.json: not the run the index lists (digest 0000000000000000" in report.stderr
+
+
+def test_task_keys_differ_with_the_run_content_alone():
+    """Two batches writing to the same folder with equal run ids but another vehicle text must
+    not share a task key (the folder alone would not tell them apart)."""
+    from combistab.scenarios._dask_backend import task_key
+
+    spec = {"run_id": "predict", "study": "predict", "vehicle_text": "name = 'a'", "parameters": {}}
+    other = spec | {"vehicle_text": "name = 'b'"}
+    assert task_key(spec, "/out") != task_key(other, "/out")
+    assert task_key(spec, "/out") == task_key(dict(spec), "/out")  # deterministic, by content
+    assert task_key(spec, "/out").startswith("combistab-predict-")

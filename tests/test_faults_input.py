@@ -303,6 +303,30 @@ def test_check_passes_a_vehicle_stable_over_the_range(tmp_path, capsys):
     assert lines[-1] == "all checks passed"
 
 
+def test_check_on_a_stable_vehicle_asks_every_engine_and_fails_one_that_grows(tmp_path):
+    """With --no-auto the gate rested on the prediction alone: a regression that pushed the
+    predicted V_c out of the range passed. Now each engine must see a kicked run decay."""
+    from combistab.engines._native import NativeEngine
+    from combistab.scenarios._check import run_check
+
+    class OtherVehicle(NativeEngine):
+        """An engine that disagrees with the prediction: it simulates the default vehicle,
+        whose V_c = 24.2 m/s is far below the 60 m/s the check runs at."""
+
+        name = "native-other-vehicle"
+
+        def __init__(self, vehicle, **options):
+            super().__init__(load_vehicle(VEHICLE), **options)
+
+    stable = load_vehicle(stable_vehicle(tmp_path))
+    predicted, sound, grows = run_check(stable, engines=("native", OtherVehicle), with_auto=False)
+    assert predicted.passed and predicted.note == "stable on [1, 60] m/s: no onset to check"
+    assert sound.name == "decays native" and sound.passed, sound.note
+    assert grows.name == "decays native-other-vehicle" and grows.passed is False
+    # At 60 m/s the default vehicle's sway grows until a wheel rolls backwards (measured: t = 28.6 s).
+    assert grows.note.startswith("at 60 m/s: diverged: diverged at t = ")
+
+
 def regressed_native():
     """The native engine with a regression: it simulates 1e-4 below the speed it is asked for,
     so its onset comes out 1e-4 (2.4 mm/s) above V_c."""

@@ -207,8 +207,8 @@ def test_sigint_during_a_fig5_batch_stores_nothing_for_the_interrupted_run(tmp_p
     process.send_signal(signal.SIGINT)
     out, err = process.communicate(timeout=60)
     assert process.returncode == 130, (out, err)
-    stored = [json.loads(p.read_text()) for p in (out_dir / "runs").glob("*.json")]
-    assert not [r for r in stored if r.get("status") not in (None, "failed")], stored
+    # The interrupted run (the batch's only one) is stored nowhere, not even as failed.
+    assert list((out_dir / "runs").glob("*.json")) == []
 
 
 def test_a_failed_engine_run_is_never_a_bisection_outcome():
@@ -295,8 +295,11 @@ def test_bisection_ends_with_status_timeout_when_its_budget_is_spent():
 
 def test_onset_ends_with_search_timeout_when_its_budget_is_spent():
     engine = make_engine("native", load_vehicle(bundled_vehicle()))
-    # 1 ms: the first run (0.05 s of wall on this vehicle) already times out.
-    with pytest.raises(SearchTimeout, match=r"the native run at V = .* timed out .*raise the budget"):
+    # 1 ms: the first run (0.05 s of wall on this vehicle) already times out; on a loaded
+    # machine the budget may even be spent before it starts. Either way: SearchTimeout.
+    with pytest.raises(
+        SearchTimeout, match=r"(the native run at V = .* timed out|budget .* spent after 0 runs).*raise the budget"
+    ):
         onset_speed(engine, 24.2, budget_s=1e-3)
 
 
@@ -446,6 +449,28 @@ def test_batch_studies_that_cannot_apply_are_not_applicable(vehicle_file, tmp_pa
     }
     assert records["onset__native"]["document"]["reason"] == "stable on [1, 60] m/s: no onset to look for"
     assert "nothing to continue" in records["cycles"]["document"]["reason"]
+
+
+def test_batch_cycles_on_a_loading_predicted_stable_still_asks_auto(tmp_path):
+    """AUTO is the independent check of a "stable" prediction: a [cycles] run on such a loading
+    is not skipped as not applicable (as it was), it runs AUTO and stores what AUTO found."""
+    from combistab.engines._auto import AutoNotInstalledError, find_auto
+
+    try:
+        find_auto()
+    except AutoNotInstalledError:
+        pytest.skip("AUTO-07p is not installed")
+    scenario = tmp_path / "scenario.toml"
+    # d1 = 2.7 m: V_c above 65 m/s, so no Hopf point is predicted in [1, 60] m/s.
+    scenario.write_text(
+        f'name = "stable"\nvehicle = "{bundled_vehicle()}"\n\n[vary]\nkey = "units[1].cm_x_m"\n'
+        'values = [-5.0]\n\n[cycles]\n'
+    )
+    run = cli("run", str(scenario), "--jobs", "1", "--out", str(tmp_path / "out"))
+    assert run.returncode == 0, run.stderr
+    (record,) = [json.loads(p.read_text()) for p in (tmp_path / "out" / "runs").glob("*.json")]
+    assert record["status"] == "completed", record["document"]
+    assert record["document"]["hopf_speeds_mps"] == []
 
 
 def test_a_single_unit_scenario_kicks_its_yaw_rate_by_default(vehicle_file, tmp_path):

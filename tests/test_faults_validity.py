@@ -323,7 +323,18 @@ def test_drive_force_limit_is_mu_q_of_every_towing_unit_wheel(semitrailer):
     tractor = [w for w in lumped_wheels(semitrailer) if w.unit_index == 0]
     # 4 lumped wheels (2 axles): the generous bound counts every one of them as driven.
     assert len(tractor) == 4
-    assert limits.drive_force_limit_N == pytest.approx(sum(w.mu * w.load_N for w in tractor), rel=1e-15)
+    # By hand from the bundled file (g = 9.80665): the kingpin carries the semitrailer's weight
+    # times 1.104 / 7.7 (its mass centre 1.104 m ahead of its axle); the tractor's front axle
+    # takes moments about the rear one (3.5 m apart), the rear axle the rest. mu = 0.9 - 4e-6 Fz
+    # per tyre (front: 1 tyre per wheel, rear: 2), and each axle is two wheels of mu Q.
+    g = 9.80665
+    kingpin = 25400.0 * g * 1.104 / 7.7
+    front = (7600.0 * g * 2.395 + kingpin * (2.395 - 2.095)) / 3.5
+    rear = 7600.0 * g + kingpin - front
+    mu_front, mu_rear = 0.9 - 4e-6 * front / 2, 0.9 - 4e-6 * rear / 4
+    by_hand = mu_front * front + mu_rear * rear  # = 90 217.9 N
+    # Round-off only: the same sums in another order.
+    assert limits.drive_force_limit_N == pytest.approx(by_hand, rel=1e-12)
     assert limits.articulation_limit_rad == pytest.approx(np.pi / 6, rel=1e-15)  # 30 degrees
 
 

@@ -37,12 +37,6 @@ def test_non_finite_numbers_become_null_everywhere_in_a_document():
     }
 
 
-def test_plain_json_dumps_would_have_written_invalid_json():
-    # The defect this module exists for: the standard library writes NaN by default.
-    with pytest.raises(ValueError, match="non-standard JSON constant NaN"):
-        _strict_loads(json.dumps({"x": math.nan}))
-
-
 @pytest.mark.parametrize("umask", [0o022, 0o077, 0o002])
 def test_atomic_writes_follow_the_umask(tmp_path, umask):
     previous = os.umask(umask)

@@ -48,6 +48,8 @@ def test_k3_matches_finite_difference_third_derivatives(derived):
     # 1e-5 relative: after Richardson the stencil error is O(h^4), ~1e-7 at h ~ 0.007 here; rounding
     # contributes ~1e-16 |f| / h^3 ~ 1e-10; the margin covers the polarization's cancellation.
     assert k3_fd == pytest.approx(nf.K3, rel=1e-5)
+    # Calibrated (issue 16): ~10x the measured -4.4e-9 (2026-12-15).
+    assert k3_fd == pytest.approx(nf.K3, rel=5e-8)
 
 
 TRUCK_TRAILER = {
@@ -163,6 +165,10 @@ def test_amplitude_error_shrinks_like_lambda(derived):
     # O(lambda): slope 1; +-0.25 for the next order's share over a factor 16 in lambda.
     assert fit == pytest.approx(1.0, abs=0.25)
     assert errors[0] < 0.05
+    # Calibrated (issue 16): measured (2026-12-15) slope 1.011 and errors 1.91e-3 .. 3.16e-2
+    # (the O(lambda) term, deterministic); 0.05 in the slope, 1.3x in the error at lambda = 0.05.
+    assert fit == pytest.approx(1.0, abs=0.05)
+    assert errors[0] < 2.5e-3
 
 
 def test_cli_predict_json_contract(tmp_path):
@@ -270,3 +276,7 @@ def test_order5_branch_beats_order3_against_shooting(derived):
     # fails for K5 = 0 (no gain), for the wrong sign of K5 (about 2x worse) or for a factor-2
     # error in it.
     assert all(5 * e5 < e3 for e5, e3 in zip(errors5, errors3, strict=True)), (errors3, errors5)
+    # Calibrated (issue 16): measured (2026-12-15) e3 / e5 = 15.6, 18.4, 30.9 and e5 = 4.9e-4,
+    # 8.4e-4, 1.02e-3 at lambda = 0.2, 0.4, 0.8; 10x and 1.5x of e5.
+    assert all(10 * e5 < e3 for e5, e3 in zip(errors5, errors3, strict=True)), (errors3, errors5)
+    assert all(e5 < 1.5 * m for e5, m in zip(errors5, (4.9e-4, 8.4e-4, 1.02e-3), strict=True)), errors5
