@@ -24,7 +24,10 @@ workspace, and it is watched: when its files together pass ``output_limit_bytes`
 ``timeout_s``, it is killed and the run's ``exit_status`` is -9 with the reason in ``reason``.
 A workspace is always removed when its ``with`` block ends, on success, on a failure and on an
 interrupt (KeyboardInterrupt: the AUTO process is killed first), unless ``keep=True``; a model
-that fails to compile removes its folder as well (the compiler's message is in the error).
+that fails to compile removes its folder as well (the compiler's message is in the error). The
+AUTO process dies with the process that started it however that ends, ``kill -9`` included
+(Linux ``PR_SET_PDEATHSIG``, :mod:`._child_process`); only its folder then stays, in the
+``TMPDIR`` of that process (a batch worker's is its pool's folder, removed with the pool).
 
 Jacobian (``jacobian=``): ``"central"`` (the default) gives AUTO the derivatives (JAC=1) by
 fourth-order central differences in the model file, step h = 5e-4 (1 + |x|): truncation

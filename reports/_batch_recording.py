@@ -35,6 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from combistab.scenarios._json_output import write_atomic
+
 from ._markdown import validity_text
 from ._plots import _fig5_cases, sampled
 
@@ -357,16 +359,22 @@ def _views(container):
 
 
 def write_batch_recording(results, path: str | Path) -> Path:
-    """Write the batch's .rrd (see the module docstring) and return its path."""
+    """Write the batch's .rrd (see the module docstring) atomically and return its path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(path, lambda temporary: _write_batch_rrd(results, temporary))
+    return path
+
+
+def _write_batch_rrd(results, path: Path) -> None:
+    """The batch's recording, complete in ``path`` when this returns."""
     import rerun as rr
     from combistab.scenarios._vehicle_file import vehicle_from_mapping
 
-    path = Path(path)
     vehicle_document = tomllib.loads(results.vehicle_text)
     rec = rr.RecordingStream("combistab", recording_id=f"batch-{results.name}")
     simulations = [r for r in results.of("simulate") if sampled(r)]
     blueprint, _ = batch_blueprint(results)
-    path.parent.mkdir(parents=True, exist_ok=True)
     rec.save(path, default_blueprint=blueprint)
     rec.log("/inputs/scenario", rr.TextDocument(results.scenario_text, media_type="text/plain"), static=True)
     rec.log("/inputs/vehicle", rr.TextDocument(results.vehicle_text, media_type="text/plain"), static=True)
@@ -410,4 +418,3 @@ def write_batch_recording(results, path: str | Path) -> Path:
     _log_eigenvalues(rec, results)
     rec.flush()
     rec.disconnect()
-    return path

@@ -27,7 +27,8 @@ class StoredRun:
 
     @property
     def reason(self) -> str:
-        """Why the run has no result: a not-applicable run's reason, a failed run's error, else ""."""
+        """Why the run has no (complete) result: the reason of a not-applicable, timed-out or
+        inconclusive run (what to change, where there is something), a failed run's error, else ""."""
         return self.document.get("reason") or self.document.get("error") or ""
 
     def arrays(self) -> dict[str, np.ndarray]:

@@ -1,9 +1,10 @@
 """``report.md`` of a batch: the runs, then predicted vs continued vs simulated tables, and plots.
 
-Every status renders (completed, diverged, timeout, failed, not_applicable: the last two with
-their error or reason), and every result with validity flags (``combistab.engines._validity``)
-shows them in a "model's range" column; a warning line under the run counts says how many
-results are outside the model's range.
+Every status renders (completed, diverged, timeout, inconclusive, failed, not_applicable: the
+last four with their reason or error; a timed-out or inconclusive Fig. 5 run with the bracket it
+reached and no comparison), and every result with validity flags
+(``combistab.engines._validity``) shows them in a "model's range" column; a warning line under
+the run counts says how many results are outside the model's range.
 """
 
 from __future__ import annotations
@@ -317,7 +318,8 @@ def report_markdown(results, plots: list[str]) -> str:
         lines += ["## Fig. 5: disturbance threshold vs the unstable limit cycle (amplitude of phi_1)", ""]
         rows = []
         for run in fig5:
-            if run.status != "completed" or not run.document.get("engines"):
+            # timeout and inconclusive runs keep their bracket: shown, with the reason, no comparison.
+            if not run.document.get("engines"):
                 rows.append(
                     [_loading(run), run.parameters.get("engine", "-"), "-", _reason(run), "-", "-", "-", "-"]
                 )
@@ -340,7 +342,9 @@ def report_markdown(results, plots: list[str]) -> str:
                 )
                 for c in cases
             )
-            if not e.get("converged"):
+            if run.status != "completed":  # its reason says why (and what to change)
+                outcomes = f"{_reason(run)}; {outcomes or 'no cases run'}"
+            elif not e.get("converged"):  # stored before unconverged runs became inconclusive
                 runs = e.get("bisection_runs") or []
                 last = runs[-1] if runs else None
                 why = (
@@ -348,7 +352,7 @@ def report_markdown(results, plots: list[str]) -> str:
                     if last
                     else ""
                 )
-                outcomes = f"NOT converged{why} (lengthen duration_s); " + (outcomes or "no cases run")
+                outcomes = f"NOT converged{why}; " + (outcomes or "no cases run")
             predicted = d.get("predicted_unstable_cycle_rad") or {}
             rows.append(
                 [

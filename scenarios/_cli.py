@@ -13,7 +13,6 @@ import sys
 import threading
 import traceback
 from collections.abc import Sequence
-from importlib.metadata import PackageNotFoundError, version
 
 from ._bundled import bundled_vehicles
 from ._cli_arguments import finite_number, output_file, output_folder, state_values
@@ -22,6 +21,7 @@ from ._cli_cycles import add_cycles_parser
 from ._json_output import json_text, write_atomic
 from ._loads_report import loads_document, loads_table
 from ._problems import InputFileError, InvalidInputError
+from ._scenario import package_version
 from ._static_loads import static_loads
 from ._vehicle_file import load_vehicle
 
@@ -254,9 +254,11 @@ simulated (the arrays of a 3-unit run then take about 100 MB; 1e9 s asked for 74
 def _disturbance(texts: list[str] | None, states: tuple[str, ...]):
     import numpy as np
 
+    from combistab.engines import kick_state
+
     initial = np.zeros(len(states))
     # By default a kick of the first rate state that exists (dphi_1; r on a single unit).
-    default = f"{'dphi_1' if 'dphi_1' in states else 'r'}=0.01"
+    default = f"{kick_state(states)}=0.01"
     for name, value in state_values("--disturbance", texts or [default], states).items():
         initial[states.index(name)] = value
     return initial
@@ -466,13 +468,6 @@ def _vehicles(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _package_version() -> str:
-    try:
-        return version("combistab")
-    except PackageNotFoundError:  # running from a source tree that is not installed
-        return "unknown"
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = argparse.ArgumentParser(
@@ -480,7 +475,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Straight-line stability of combination vehicles: derivation, predictions, "
         "simulations and continuation, cross-validated.",
     )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {_package_version()}")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     validate = commands.add_parser("validate", help="check vehicle files against the format")
@@ -570,14 +565,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     figure5.add_argument("file", metavar="VEHICLE", help="vehicle file (TOML)")
     figure5.add_argument(
-        "--lambda", dest="lambda_mps", type=float, default=-2.0, help="V - V_c [m/s], < 0 (default -2)"
+        "--lambda",
+        dest="lambda_mps",
+        type=float,
+        default=-2.0,
+        help="V - V_c [m/s], < 0 and > -V_c (default -2)",
     )
     figure5.add_argument(
         "--engines",
         default="native,exudyn,mujoco",
         help="comma-separated engines (default native,exudyn,mujoco)",
     )
-    figure5.add_argument("--duration", type=float, default=120.0, help="length of each run [s] (default 120)")
+    figure5.add_argument(
+        "--duration", type=float, default=120.0, help="length of each run [s], > 20 and <= 3600 (default 120)"
+    )
     figure5.add_argument(
         "--budget",
         type=float,

@@ -16,10 +16,10 @@ each one run at a time over a pipe, so it always knows which run a worker was ru
   blocks: AUTO killed, folders removed) and SIGKILL after :data:`STOP_GRACE_S`, and the
   interrupt goes on up (exit 130).
 
-An outcome is read with SIGINT and SIGTERM blocked (``pthread_sigmask``), so an interrupt never
-lands in the middle of one (a half-read stream would be read again as a message: a hang); the
-interrupt is taken as soon as the outcome is complete. Should one arrive there anyway (delivered
-to another thread), that worker's stream is never read again.
+An outcome is read with SIGINT and SIGTERM deferred (:func:`_interrupts_deferred`), so an
+interrupt never lands in the middle of one (a half-read stream would be read again as a message:
+a hang, or garbage); the interrupt is taken as soon as the outcome is complete. Should a read be
+cut off all the same, that worker's stream is never read again.
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ import os
 import shutil
 import signal
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 
@@ -86,12 +87,26 @@ def _exit_reason(exit_code: int | None) -> str:
 
 @contextlib.contextmanager
 def _interrupts_deferred():
-    """SIGINT and SIGTERM wait (blocked) until the block ends, then are taken at once."""
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _DEFERRED)
+    """SIGINT and SIGTERM, where Python handles them, are noted during the block and handed to
+    their handlers once it ends (Ctrl-C raises there). Python runs handlers in the main thread
+    only, whichever thread the kernel delivered the signal to, so swapping the handlers defers
+    them where blocking them in this thread (``pthread_sigmask``) would not: numpy's threads
+    would take them."""
+    if threading.current_thread() is not threading.main_thread():  # no handler runs here anyway
+        yield
+        return
+    noted: list[int] = []
+    previous = {s: signal.getsignal(s) for s in _DEFERRED}
+    previous = {s: handler for s, handler in previous.items() if callable(handler)}
+    for signum in previous:
+        signal.signal(signum, lambda signum, frame: noted.append(signum))
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        for signum in dict.fromkeys(noted):
+            previous[signum](signum, None)
 
 
 class _Worker:

@@ -390,6 +390,8 @@ def _read_study(name: str, reader: TableReader) -> tuple[dict[str, Any], bool]:
             )
             or 120.0
         )
+        if study["duration_s"] > 3600.0:
+            reader.report("duration_s", study["duration_s"], "must be at most 3600 s (an hour simulated)")
         study["budget_s"] = reader.number("budget_s", optional=True, above=0.0) or FIG5_BUDGET_S
     elif name == "generalized_hopf":
         study["start"] = reader.number("start", optional=True)

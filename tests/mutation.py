@@ -331,7 +331,10 @@ def environment(destination: Path) -> dict[str, str]:
 def run_tests(
     tree: Path, env: dict[str, str], files: list[str], *, slow: bool, timeout_s: float
 ) -> tuple[str, float, str]:
-    """("passed" | "failed" | "error" | "timeout", seconds, last lines of pytest's output)."""
+    """("passed" | "failed" | "error" | "timeout", seconds, what decided it).
+
+    What decided it: the first failing test (pytest's summary, from the addopts' -ra), else
+    pytest's last line."""
     command = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *files]
     if slow:
         command += ["-m", ""]  # overrides the addopts' -m 'not slow'
@@ -341,9 +344,10 @@ def run_tests(
     except subprocess.TimeoutExpired:
         return "timeout", time.perf_counter() - start, ""
     seconds = time.perf_counter() - start
-    tail = "\n".join(done.stdout.strip().splitlines()[-3:])
+    lines = done.stdout.strip().splitlines()
+    failed = [line.split(" - ")[0] for line in lines if line.startswith(("FAILED ", "ERROR "))]
     outcome = {0: "passed", 1: "failed"}.get(done.returncode, "error")
-    return outcome, seconds, tail
+    return outcome, seconds, (failed[0] if failed else lines[-1] if lines else "")
 
 
 def check_shim(tree: Path, env: dict[str, str]) -> None:
@@ -395,10 +399,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"mutation: copy in {tree}; {len(mutants)} mutants", flush=True)
         if not args.no_baseline:
             files = sorted({f for m in mutants for f in TESTS[m.path]})
-            outcome, seconds, tail = run_tests(tree, env, files, slow=args.slow, timeout_s=3 * args.timeout)
+            outcome, seconds, why = run_tests(tree, env, files, slow=args.slow, timeout_s=3 * args.timeout)
             print(f"baseline (unmutated): {outcome} in {seconds:.0f} s", flush=True)
             if outcome != "passed":
-                print(tail)
+                print(why)
                 print("mutation: the unmutated copy fails its tests; no score", file=sys.stderr)
                 return 1
         survivors, results = [], []
@@ -407,7 +411,7 @@ def main(argv: list[str] | None = None) -> int:
             original = path.read_text()
             path.write_text(original.replace(m.old, m.new))
             try:
-                outcome, seconds, tail = run_tests(
+                outcome, seconds, why = run_tests(
                     tree, env, TESTS[m.path], slow=args.slow, timeout_s=args.timeout
                 )
             finally:
@@ -416,9 +420,8 @@ def main(argv: list[str] | None = None) -> int:
             results.append((m, outcome))
             if not killed:
                 survivors.append(m)
-            last = tail.splitlines()[-1] if tail else ""
             verdict = "killed" if killed else "SURVIVED"
-            print(f"{m.id:4} {verdict:8} {outcome:7} {seconds:5.0f} s  {m.what}  [{last}]", flush=True)
+            print(f"{m.id:4} {verdict:8} {outcome:7} {seconds:5.0f} s  {m.what}\n       by {why}", flush=True)
         errors = [m.id for m, outcome in results if outcome in ("error", "timeout")]
         killed = len(results) - len(survivors)
         print(f"\nmutation score: {killed}/{len(results)} killed ({100 * killed / len(results):.0f} %)")

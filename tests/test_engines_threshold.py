@@ -137,7 +137,10 @@ def test_fig5_cases_decay_and_grow(study):
     lines = fig5_lines(study)
     assert lines[0].startswith(f"tractor-semitrailer: Fig. 5 cases at V = V_c -2 = {study.speed_mps:.6f} m/s")
     threshold = study.engines[0].threshold
-    assert any(line.startswith(f"  native: threshold {threshold.threshold_rad:.6f} rad") for line in lines)
+    # Each engine's line starts with its status (issue 11: a partial result says so).
+    assert any(
+        line.startswith(f"  native: completed: threshold {threshold.threshold_rad:.6f} rad") for line in lines
+    )
 
 
 def test_fig5_records_a_failing_engine_and_rejects_supercritical_vehicles(study):
