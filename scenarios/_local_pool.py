@@ -10,7 +10,8 @@ each one run at a time over a pipe, so it always knows which run a worker was ru
 - workers die with the parent, however it ends (:func:`~combistab.engines._child_process.
   die_with_parent`), and AUTO dies with its worker the same way;
 - the pool has a private temporary folder (the workers' ``TMPDIR``: AUTO's folders go there),
-  removed when the pool ends, so that nothing a killed worker left stays behind;
+  removed when the pool ends, so that nothing a killed worker left stays behind; should this
+  process be killed (SIGKILL), a small janitor process removes it then;
 - workers ignore SIGINT; on Ctrl-C (``KeyboardInterrupt`` in the parent) or any other error the
   outcomes already sent are stored, the workers get SIGTERM (they exit through their ``finally``
   blocks: AUTO killed, folders removed) and SIGKILL after :data:`STOP_GRACE_S`, and the
@@ -30,6 +31,8 @@ import multiprocessing.connection
 import os
 import shutil
 import signal
+import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -49,10 +52,11 @@ worker's AUTO process may still be finishing a write while it dies)."""
 REMOVE_PAUSE_S = 0.02
 """The pause between two attempts at removing the pool's temporary folder [s]."""
 
-_DEFERRED = {signal.SIGINT, signal.SIGTERM}
+_DEFERRED = (signal.SIGINT, signal.SIGTERM)
 
 
 def _terminate(signum, frame) -> None:
+    """A worker's SIGTERM handler: exit (128 + 15) through the ``finally`` blocks."""
     raise SystemExit(128 + signum)
 
 
@@ -129,8 +133,8 @@ class _Worker:
         died instead: its pipe closed without one)."""
         if self.broken:
             return False
-        self.broken = True
         with _interrupts_deferred():
+            self.broken = True  # until the read is complete
             try:
                 if self.connection.poll():
                     self.received = self.connection.recv()
@@ -175,6 +179,27 @@ def _remove(folder: str) -> None:
         time.sleep(REMOVE_PAUSE_S)
 
 
+_JANITOR = """
+import os, shutil, sys, time
+sys.stdin.buffer.read()  # until the pool closes it, or its process dies (SIGKILL included)
+for _ in range(50):  # 2.5 s at most: the dead workers' AUTO processes are ending meanwhile
+    shutil.rmtree(sys.argv[1], ignore_errors=True)
+    if not os.path.exists(sys.argv[1]):
+        break
+    time.sleep(0.05)
+"""
+
+
+def _janitor(folder: str) -> subprocess.Popen:
+    """A tiny process that removes ``folder`` once this one closes its stdin or dies, however
+    (in its own session, so that a terminal's Ctrl-C does not end it first)."""
+    return subprocess.Popen(
+        [sys.executable, "-I", "-S", "-c", _JANITOR, folder],
+        stdin=subprocess.PIPE,
+        start_new_session=True,
+    )
+
+
 def run_in_pool(specs: list[dict], jobs: int, store: Callable[[RunOutcome], None]) -> None:
     """Run every spec on ``jobs`` local worker processes, calling ``store`` with each outcome
     as it arrives (in this process). See the module docstring for what happens on faults."""
@@ -182,6 +207,7 @@ def run_in_pool(specs: list[dict], jobs: int, store: Callable[[RunOutcome], None
     waiting = list(reversed(specs))
     workers: list[_Worker] = []
     temporary = tempfile.mkdtemp(prefix="combistab-pool-")
+    janitor = _janitor(temporary)
     interrupted = True
     try:
         workers = [_Worker(context, temporary) for _ in range(min(jobs, len(specs)))]
@@ -229,3 +255,5 @@ def run_in_pool(specs: list[dict], jobs: int, store: Callable[[RunOutcome], None
                     worker.stop()
         finally:
             _remove(temporary)
+            janitor.stdin.close()
+            janitor.wait(timeout=5)

@@ -21,9 +21,11 @@ mutant) and restores the module. Derivations go to a cache of the copy's own
 (COMBISTAB_CACHE); they are keyed by derive/'s and the tyre law's source, so a mutant of either
 derives cold, and one of the engines reuses the unmutated derivation.
 
-A mutant survives when every mapped test passes; the score is killed / total. A survivor is
-either a gap in the tests or an equivalent mutant (one that cannot change any result), which
-the README lists with the reason.
+A mutant survives when every mapped test passes. A survivor is either a gap in the tests or an
+equivalent mutant (one that cannot change any result), marked ``equivalent=`` with the reason;
+the score is killed / (total - equivalent), and the exit status is 1 when any other mutant
+survives (0 otherwise). ``--list`` shows the mutants, :data:`TESTS` the test files run for each
+module.
 """
 
 from __future__ import annotations
@@ -66,6 +68,8 @@ class Mutant:
     old: str
     new: str
     what: str
+    equivalent: str = ""
+    """Why the mutant cannot change any result, if it cannot (it is expected to survive)."""
 
 
 def _independent(*names: str) -> list[str]:
@@ -229,7 +233,10 @@ MUTANTS = [
     Mutant("N7", N,
            "rhs = np.concatenate([c3_qqqb - 2 * c1 * q, [0.0]])",
            "rhs = np.concatenate([c3_qqqb - 2.002 * c1 * q, [0.0]])",
-           "h21: 2.002 c1 q"),
+           "h21: 2.002 c1 q",
+           equivalent="the bordered solve returns the multiplier s = <p, rhs> of its column q and "
+           "solves (i omega - A) h21 = rhs - s q: any multiple of q added to rhs goes into s, so "
+           "h21 is unchanged (measured: K5 equal to 4e-15 relative on both bundled vehicles)"),
     Mutant("N8", N, "bordered[n, :n] = np.conj(p)", "bordered[n, :n] = p", "h21 border: p instead of conj p"),
     Mutant("N9", N,
            "p = p / np.conj(np.vdot(p, q))",
@@ -306,6 +313,20 @@ MUTANTS = [
            "drive = (probe.speed_rate - v0 * r0 -",
            "drive = (probe.speed_rate + v0 * r0 -",
            "drive force: sign of v r"),
+    # -- at the goal's threshold: a 1e-4 relative change of K3, K5, the loads, the law's shape --
+    Mutant("G1", T,
+           "(m.sin(2 * theta) + 2 * theta)",
+           "(m.sin(2.0002 * theta) + 2 * theta)",
+           "full law: sin(2.0002 theta)"),
+    Mutant("G2", N, "c1 = 0.5 * np.vdot(p, c3_qqqb)", "c1 = 0.50005 * np.vdot(p, c3_qqqb)", "c1 x 1.0001"),
+    Mutant("G3", N,
+           "c2 = complex(np.vdot(p, total) / 12)",
+           "c2 = complex(np.vdot(p, total) / 12.0012)",
+           "c2 / 1.0001"),
+    Mutant("G4", L,
+           "STANDARD_GRAVITY_M_PER_S2 = 9.80665",
+           "STANDARD_GRAVITY_M_PER_S2 = 9.80763",
+           "g x 1.0001"),
 ]
 
 
@@ -424,12 +445,23 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{m.id:4} {verdict:8} {outcome:7} {seconds:5.0f} s  {m.what}\n       by {why}", flush=True)
         errors = [m.id for m, outcome in results if outcome in ("error", "timeout")]
         killed = len(results) - len(survivors)
-        print(f"\nmutation score: {killed}/{len(results)} killed ({100 * killed / len(results):.0f} %)")
+        equivalent = [m for m in survivors if m.equivalent]
+        countable = len(results) - len(equivalent)
+        print(
+            f"\nmutation score: {killed}/{countable} killed ({100 * killed / max(countable, 1):.0f} %), "
+            f"not counting {len(equivalent)} equivalent mutants ({killed}/{len(results)} of all)"
+        )
         if errors:
             print(f"killed by an error or a timeout rather than a failing assertion: {', '.join(errors)}")
         for m in survivors:
-            print(f"  survived: {m.id} {m.path}: {m.what}\n      {m.old!r} -> {m.new!r}")
-        return 0
+            kind = "survived (equivalent)" if m.equivalent else "SURVIVED"
+            print(f"  {kind}: {m.id} {m.path}: {m.what}\n      {m.old!r} -> {m.new!r}")
+            if m.equivalent:
+                print(f"      {m.equivalent}")
+        for m in results:
+            if m[0].equivalent and m[1] != "passed":
+                print(f"  note: {m[0].id} is marked equivalent but was killed ({m[1]})")
+        return 0 if len(survivors) == len(equivalent) else 1
     finally:
         if holder:
             holder.cleanup()

@@ -4,7 +4,9 @@
 is built from the vehicle file and the tyre plug-in alone, so agreement is a cross-check of both.
 Its integrator (GeneralizedAlpha at h = 5 ms) is second order; its error is a phase error of the
 oscillation that grows with the simulated time and, relative to the amplitude, is 4e-4 to 6e-4
-after 60 s on the default vehicle. The bounds below are set from that, not from the measurements.
+after 60 s on the default vehicle. The specification bounds below are set from that, not from
+the measurements; beside each, a calibrated bound (issue 16) requires the difference to be that
+step error and nothing else (see STEP_ERROR_FACTOR).
 """
 
 from __future__ import annotations

@@ -60,6 +60,16 @@ def _auto_processes(tmp: Path) -> list:
     return found
 
 
+def _processes_naming(tmp: Path) -> list:
+    """Processes with ``tmp`` in their command line (the pool's janitor is one)."""
+    found = []
+    for process in psutil.process_iter(["cmdline"]):
+        with contextlib.suppress(psutil.Error, TypeError):
+            if any(str(tmp) in part for part in process.info["cmdline"]):
+                found.append(process)
+    return found
+
+
 def _leftovers(tmp: Path) -> list[str]:
     return sorted(p.name for p in tmp.iterdir() if p.name.startswith("combistab-"))
 
@@ -171,7 +181,7 @@ def test_a_signal_to_a_pool_batch_kills_auto_in_a_worker_and_removes_the_folders
     assert "Traceback" not in stderr
     assert elapsed < EXIT_BOUND_S
     # The worker got SIGTERM, killed AUTO and removed its folder; the pool removed its own.
-    assert _auto_processes(tmp) == []
+    assert _auto_processes(tmp) == [] and _processes_naming(tmp) == []
     assert _leftovers(tmp) == []
     assert "cycles__" not in " ".join(_stored(out))  # nothing stored for the interrupted run
 
@@ -196,13 +206,16 @@ def test_a_killed_worker_takes_its_auto_and_its_folder_with_it(tmp_path):
 @pytest.mark.slow
 def test_sigkill_to_a_pool_batch_leaves_no_auto_running(tmp_path):
     tmp = tmp_path / "tmp"
-    batch = _start(["run", str(_cycles_scenario(tmp_path)), "--out", str(tmp_path / "out"), "--jobs", "2"], tmp)
+    scenario = _cycles_scenario(tmp_path)
+    batch = _start(["run", str(scenario), "--out", str(tmp_path / "out"), "--jobs", "2"], tmp)
     try:
         (auto,) = _wait_for(lambda: _auto_processes(tmp), "AUTO process")
         batch.send_signal(signal.SIGKILL)
         batch.communicate(timeout=60)
         # Parent gone -> its workers get SIGKILL -> the worker's AUTO gets SIGKILL.
         _, alive = psutil.wait_procs([auto], timeout=DEATH_WAIT_S)
+        # The pool's janitor removes the folder then (it gives AUTO 2.5 s to end) and exits.
+        _wait_for(lambda: not _leftovers(tmp) and not _processes_naming(tmp), "clean TMPDIR", 5)
     finally:
         _end(batch, tmp)
     assert alive == []
@@ -297,10 +310,9 @@ def test_a_late_worker_with_other_code_stops_the_batch_and_says_what_was_kept(da
     dask_cluster.start_worker(name="same")
     out = tmp_path / "out"
     # Ten runs of about 3 s on one single-threaded worker: the other one joins well before the end.
-    batch = _start(
-        ["run", str(_long_scenario(tmp_path, count=10)), "--out", str(out), "--scheduler", dask_cluster.address],
-        tmp_path / "tmp",
-    )
+    scenario = _long_scenario(tmp_path, count=10)
+    arguments = ["run", str(scenario), "--out", str(out), "--scheduler", dask_cluster.address]
+    batch = _start(arguments, tmp_path / "tmp")
     try:
         _wait_for(lambda: _stored(out), "stored run")
         env = os.environ | {"PYTHONPATH": str(_package_copy_with_other_derive(tmp_path / "other"))}
