@@ -199,7 +199,7 @@ duration_s = 5.0
 budget_s = 1e-9          # spent before the first sample: a timeout with zero samples
 
 [cycles]
-speed_range_mps = [1.0, 10.0]   # V_c = 24.2 m/s is outside: not applicable
+speed_range_mps = [1.0, 10.0]   # V_c = 24.2 m/s is outside: AUTO finds no Hopf point
 """
 
 HAND_MADE = {
@@ -259,7 +259,9 @@ def _add_hand_made_runs(out: Path, no_hopf: dict) -> None:
         }
         record["checksum"] = _checksum(record)  # as the batch seals its records
         (out / "runs" / f"{run_id}.json").write_text(json.dumps(record))
-        index["runs"].append({"run_id": run_id, "study": study, "status": status, "wall_seconds": 0.0})
+        index["runs"].append(
+            {"run_id": run_id, "study": study, "status": status, "digest": "0" * 16, "wall_seconds": 0.0}
+        )
     (out / "batch.json").write_text(json.dumps(index))
 
 
@@ -278,7 +280,10 @@ def test_report_renders_every_status(tmp_path):
     timed_out = records["simulate__native__V=22__d0"]
     assert timed_out["status"] == "timeout"
     assert timed_out["document"]["max_abs"]["phi_1"] is None  # no sample at all
-    assert records["cycles"]["status"] == "not_applicable"
+    # AUTO runs on a loading predicted stable in its range (the independent check of that) and
+    # finds no Hopf point there: a completed run whose branch is null.
+    assert records["cycles"]["status"] == "completed"
+    assert records["cycles"]["document"]["hopf_speeds_mps"] == []
     no_hopf = json.loads(
         json.dumps(continuation(load_vehicle(bundled_vehicle()), speed_range_mps=(1.0, 10.0)).document())
     )
