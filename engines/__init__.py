@@ -28,9 +28,9 @@ from ._engine import Engine as Engine
 from ._engine import RunResult as RunResult
 from ._engine import Status as Status
 from ._onset import GrowthRate as GrowthRate
-from ._onset import kick_state as kick_state
 from ._onset import Onset as Onset
 from ._onset import growth_rate as growth_rate
+from ._onset import kick_state as kick_state
 from ._onset import onset_speed as onset_speed
 from ._registry import CROSS_CHECK_ENGINES as CROSS_CHECK_ENGINES
 from ._registry import ENGINES as ENGINES

@@ -72,7 +72,6 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-
 from combistab.scenarios import lumped_wheels
 
 from ._engine import JACKKNIFE, JACKKNIFE_RAD, ROLLING_BACK, Engine, Status

@@ -31,7 +31,6 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-
 from combistab.scenarios._wheels import lumped_wheels
 
 ARTICULATION_LIMIT_RAD = math.radians(30.0)

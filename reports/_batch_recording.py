@@ -34,7 +34,6 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
-
 from combistab.scenarios._json_output import write_atomic
 
 from ._markdown import validity_text

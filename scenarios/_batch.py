@@ -37,7 +37,6 @@ from ._run_execution import RunOutcome, execute_run
 from ._run_store import check_out_folder, prepare_folder, read_stored_run, write_outcome
 from ._scenario import RunSpec, Scenario
 
-
 RERUN_STATUSES = ("failed", "timeout")
 """Stored statuses a resumed batch runs again (point 3 of the module docstring)."""
 

@@ -32,7 +32,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
 from combistab.engines import ContinuationSettings
 
 ONSET_RELATIVE_TOLERANCE = 1e-5
@@ -145,7 +144,8 @@ def _decay_check(vehicle, engine, speed_mps: float) -> Check:
     except Exception as error:  # noqa: BLE001 - reported as a failed check
         return Check(name, None, None, None, False, f"{type(error).__name__}: {error}")
     if run.status is not Status.COMPLETED:
-        return Check(name, None, None, None, False, f"at {speed_mps:g} m/s: {run.status.value}: {run.message}")
+        note = f"at {speed_mps:g} m/s: {run.status.value}: {run.message}"
+        return Check(name, None, None, None, False, note)
     size = np.linalg.norm(run.x, axis=1)
     early, late = size[run.t <= 10.0].max(), size[run.t >= run.t[-1] - 10.0].max()
     passed = bool(late < 0.5 * early)

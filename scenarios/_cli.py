@@ -253,7 +253,6 @@ simulated (the arrays of a 3-unit run then take about 100 MB; 1e9 s asked for 74
 
 def _disturbance(texts: list[str] | None, states: tuple[str, ...]):
     import numpy as np
-
     from combistab.engines import kick_state
 
     initial = np.zeros(len(states))
@@ -272,7 +271,6 @@ def _simulate_duration(duration: float) -> float:
 
 def _simulate(args: argparse.Namespace) -> int:
     import numpy as np
-
     from combistab.engines._engine import state_names
 
     # Every argument is checked before anything is built or run.

@@ -32,7 +32,6 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
-
 from combistab.engines import Validity
 
 from ._vehicle import Vehicle

@@ -226,5 +226,8 @@ def damaged_runs(out_dir: Path) -> list[str]:
         elif record is None:
             problems.append(f"{path}: missing")
         elif record["digest"] != entry.get("digest"):  # a run of other inputs than the index's
-            problems.append(f"{path}: not the run the index lists (digest {record['digest']}, index {entry.get('digest')})")
+            problems.append(
+                f"{path}: not the run the index lists (digest {record['digest']}, "
+                f"index {entry.get('digest')})"
+            )
     return problems

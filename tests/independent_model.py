@@ -334,7 +334,7 @@ def critical_speed(units: list[Unit], speeds) -> float:
     from scipy.optimize import brentq
 
     values = [spectral_abscissa(units, v) for v in speeds]
-    for (v0, s0), (v1, s1) in zip(zip(speeds, values), zip(speeds[1:], values[1:]), strict=False):
+    for (v0, s0), (v1, s1) in zip(zip(speeds, values, strict=True), zip(speeds[1:], values[1:], strict=True), strict=False):
         if s0 < 0 <= s1:
             return brentq(lambda v: spectral_abscissa(units, v), v0, v1, xtol=1e-12, rtol=1e-15)
     raise ValueError("no loss of stability on the grid")

@@ -235,8 +235,8 @@ def test_a_description_may_span_lines():
 
 
 def load_vehicle_text(text: str):
-    from combistab.scenarios._vehicle_file import vehicle_from_mapping
     from combistab.scenarios._table_reader import read_toml_text
+    from combistab.scenarios._vehicle_file import vehicle_from_mapping
 
     return vehicle_from_mapping(read_toml_text(text, source="<test>"), source="<test>")
 

@@ -24,6 +24,7 @@ import math
 import textwrap
 
 import exudyn as exu
+import independent_model as im
 import mujoco
 import numpy as np
 import pytest
@@ -31,8 +32,6 @@ from combistab.derive import derive, parameter_values
 from combistab.engines import make_engine, tyre_model
 from combistab.engines._mujoco import _Probe, control_callback
 from combistab.scenarios import bundled_vehicle, load_vehicle
-
-import independent_model as im
 
 STEMS = ("tractor_semitrailer", "a_double")
 

@@ -14,13 +14,12 @@ periodic orbit (shooting) near V_c against 2 |q_1| sqrt(-nu1 / K3).
 
 from __future__ import annotations
 
+import independent_model as im
 import numpy as np
 import pytest
 from combistab.derive import predict
 from combistab.engines import periodic_orbit
 from combistab.scenarios import bundled_vehicle
-
-import independent_model as im
 
 SPEEDS = np.arange(5.0, 60.0, 1.0)
 """The speed grid [m/s] on which the first loss of stability is bracketed."""
