@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 from combistab.scenarios import bundled_vehicle
 from test_faults_batch import DaskCluster, _package_copy_with_other_derive
+from test_faults_batch import _long_scenario as long_scenario
 
 psutil = pytest.importorskip("psutil")
 
@@ -224,24 +225,7 @@ def test_sigkill_to_a_pool_batch_leaves_no_auto_running(tmp_path):
 def _long_scenario(folder: Path, *, count: int = 2) -> Path:
     """``count`` native simulate runs of 120 s simulated (about 3 s each; outcomes of several MB,
     more than a socket buffer holds)."""
-    path = folder / "long.toml"
-    speeds = [20.0 + 0.5 * k for k in range(count)]
-    path.write_text(
-        textwrap.dedent(
-            f"""
-            name = "long"
-            vehicle = "{VEHICLE}"
-            [simulate]
-            engines = ["native"]
-            speeds_mps = {speeds}
-            duration_s = 120.0
-            [outputs]
-            recording = false
-            report = false
-            """
-        )
-    )
-    return path
+    return long_scenario(folder, count=count, duration_s=120.0)
 
 
 def _sending(process) -> bool:
