@@ -439,7 +439,7 @@ def _prediction_range(validity) -> str:
     parts = []
     speed = validity.get("speed_at_limit_mps")
     if speed is not None and speed > 0:
-        parts.append(f"cycles past 30 deg from V = {speed:.2f} m/s")
+        parts.append(f"cycles reach 30 deg at V = {speed:.2f} m/s (outside past it)")
     if _outside(validity.get("fold")):
         parts.append("fold " + validity_text(validity["fold"]))
     return "; ".join(parts) or "inside"
