@@ -55,6 +55,7 @@ from ._validity import ARTICULATION_LIMIT_RAD as ARTICULATION_LIMIT_RAD
 from ._validity import ModelLimits as ModelLimits
 from ._validity import Validity as Validity
 from ._validity import amplitude_validity as amplitude_validity
+from ._validity import branch_problems as branch_problems
 from ._validity import prediction_validity as prediction_validity
 from ._validity import prediction_validity_lines as prediction_validity_lines
 
@@ -86,6 +87,7 @@ __all__ = [
     "ModelLimits",
     "Validity",
     "amplitude_validity",
+    "branch_problems",
     "prediction_validity",
     "prediction_validity_lines",
     "PeriodicOrbit",

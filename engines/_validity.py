@@ -78,6 +78,33 @@ class Validity:
     drive_force_ok: bool | None = None
 
     @classmethod
+    def from_maxima(
+        cls,
+        articulation_limit_rad: float,
+        max_articulation_rad: float | None,
+        *,
+        max_slip_ratio: float | None = None,
+        drive_force_limit_N: float | None = None,
+        max_drive_force_N: float | None = None,
+    ) -> Validity:
+        """The flags of the largest articulation [rad], K |tan alpha| and drive force [N] of a
+        result against their limits; a maximum (or limit) that is None leaves its flag unchecked."""
+        return cls(
+            articulation_limit_rad=articulation_limit_rad,
+            max_articulation_rad=max_articulation_rad,
+            articulation_ok=None
+            if max_articulation_rad is None
+            else max_articulation_rad <= articulation_limit_rad,
+            max_slip_ratio=max_slip_ratio,
+            slip_saturated=None if max_slip_ratio is None else max_slip_ratio > SLIP_LIMIT,
+            drive_force_limit_N=drive_force_limit_N,
+            max_drive_force_N=max_drive_force_N,
+            drive_force_ok=None
+            if max_drive_force_N is None or drive_force_limit_N is None
+            else max_drive_force_N <= drive_force_limit_N,
+        )
+
+    @classmethod
     def from_document(cls, document: dict[str, Any]) -> Validity:
         """The flags of a stored :meth:`document` (``within_range`` is derived, not read)."""
         return cls(**{k: document.get(k) for k in cls.__dataclass_fields__})
@@ -156,15 +183,12 @@ def run_validity(limits: ModelLimits, x, slip_angle, drive_force, *, n_articulat
     if slip.size and slip.shape[1:] == limits.slip_ratio_per_tan.shape:
         ratio = _maximum(np.nan_to_num(np.tan(slip) * limits.slip_ratio_per_tan, nan=np.inf))
     drive = _maximum(np.nan_to_num(np.asarray(drive_force, dtype=float), nan=np.inf))
-    return Validity(
-        articulation_limit_rad=limits.articulation_limit_rad,
-        max_articulation_rad=articulation,
-        articulation_ok=None if articulation is None else articulation <= limits.articulation_limit_rad,
+    return Validity.from_maxima(
+        limits.articulation_limit_rad,
+        articulation,
         max_slip_ratio=ratio,
-        slip_saturated=None if ratio is None else ratio > SLIP_LIMIT,
         drive_force_limit_N=limits.drive_force_limit_N,
         max_drive_force_N=drive,
-        drive_force_ok=None if drive is None else drive <= limits.drive_force_limit_N,
     )
 
 
@@ -174,11 +198,7 @@ def amplitude_validity(amplitudes_rad, *, limit_rad: float = ARTICULATION_LIMIT_
     # An undefined amplitude (NaN) counts as beyond the limit, as a non-finite sample of a run does.
     values = [math.inf if math.isnan(float(a)) else abs(float(a)) for a in amplitudes_rad if a is not None]
     largest = max(values) if values else None
-    return Validity(
-        articulation_limit_rad=limit_rad,
-        max_articulation_rad=largest,
-        articulation_ok=None if largest is None else largest <= limit_rad,
-    )
+    return Validity.from_maxima(limit_rad, largest)
 
 
 def prediction_validity(prediction, *, limit_rad: float = ARTICULATION_LIMIT_RAD) -> dict[str, Any] | None:
@@ -242,6 +262,27 @@ def prediction_validity_lines(validity: dict[str, Any] | None) -> list[str]:
     return lines
 
 
+def branch_problems(summary: dict[str, Any]) -> list[str]:
+    """One phrase per limit that a continued branch's cycles break, from its summary
+    (``ContinuationResult.validity()``, or that stored document): the text of ``cycles`` and of
+    the report alike."""
+    found = []
+    limit = summary["articulation_limit_rad"]
+    if summary.get("points_beyond_limit"):
+        found.append(
+            f"articulation amplitude > {limit:.4g} rad ({math.degrees(limit):.0f} deg) on "
+            f"{summary['points_beyond_limit']} (up to {summary['max_articulation_rad']:.4g} rad)"
+        )
+    if summary.get("slip_saturated"):
+        found.append(f"tyre slip past saturation (K |tan alpha| up to {summary['max_slip_ratio']:.3g})")
+    if summary.get("drive_force_ok") is False:
+        found.append(
+            f"drive force up to {summary['max_drive_force_N'] / 1000:.4g} kN > "
+            f"{summary['drive_force_limit_N'] / 1000:.4g} kN"
+        )
+    return found
+
+
 def combined_validity(validities) -> Validity | None:
     """One :class:`Validity` for many results (e.g. the points of a cycle branch): the maxima of
     each quantity; a quantity missing (None) on any result is not checked on the whole."""
@@ -259,14 +300,10 @@ def combined_validity(validities) -> Validity | None:
         largest("max_slip_ratio"),
         largest("max_drive_force_N"),
     )
-    limit, drive_limit = first.articulation_limit_rad, first.drive_force_limit_N
-    return Validity(
-        articulation_limit_rad=limit,
-        max_articulation_rad=articulation,
-        articulation_ok=None if articulation is None else articulation <= limit,
+    return Validity.from_maxima(
+        first.articulation_limit_rad,
+        articulation,
         max_slip_ratio=ratio,
-        slip_saturated=None if ratio is None else ratio > SLIP_LIMIT,
-        drive_force_limit_N=drive_limit,
+        drive_force_limit_N=first.drive_force_limit_N,
         max_drive_force_N=drive,
-        drive_force_ok=None if drive is None or drive_limit is None else drive <= drive_limit,
     )

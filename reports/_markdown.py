@@ -9,9 +9,7 @@ the run counts says how many results are outside the model's range.
 
 from __future__ import annotations
 
-import math
-
-from combistab.engines import ARTICULATION_LIMIT_RAD, Validity
+from combistab.engines import ARTICULATION_LIMIT_RAD, Validity, branch_problems
 
 
 def validity_text(validity) -> str:
@@ -57,19 +55,7 @@ def _cycles_outside(validity) -> str:
     folds = v.get("folds_outside_range", v.get("folds_beyond_limit")) or 0
     if not outside and not folds:
         return ""
-    why = []
-    if v.get("points_beyond_limit"):
-        why.append(
-            f"{v['points_beyond_limit']} past {math.degrees(v['articulation_limit_rad']):.0f} deg "
-            f"(up to {v['max_articulation_rad']:.3g} rad)"
-        )
-    if v.get("slip_saturated"):
-        why.append(f"tyre slip saturated (K tan alpha up to {v['max_slip_ratio']:.3g})")
-    if v.get("drive_force_ok") is False:
-        why.append(
-            f"drive force up to {v['max_drive_force_N'] / 1000:.4g} kN > "
-            f"{v['drive_force_limit_N'] / 1000:.4g} kN"
-        )
+    why = branch_problems(v)
     return (
         f"OUTSIDE: {outside} cycles "
         f"({v.get('stable_points_outside_range', v.get('stable_points_beyond_limit', 0))} "

@@ -115,6 +115,8 @@ def run_cycles(args: argparse.Namespace) -> int:
 def cycles_lines(result, *, max_rows: int = 24) -> list[str]:
     """The continuation as text: Hopf points, a table of the branch (at most ``max_rows`` rows,
     evenly picked, always with the first and last point), folds, how the branch ended."""
+    from combistab.engines import branch_problems  # engines load only for the commands that run them
+
     low, high = result.speed_range_mps
     lines = [
         f"{result.vehicle}: AUTO-07p continuation over V = {low:g} to {high:g} m/s "
@@ -153,20 +155,7 @@ def cycles_lines(result, *, max_rows: int = 24) -> list[str]:
             )
         validity = result.validity()
         if validity["points_outside_range"]:
-            limit = validity["articulation_limit_rad"]
-            why = [
-                f"articulation amplitude > {limit:.4g} rad ({np.degrees(limit):.0f} deg) on "
-                f"{validity['points_beyond_limit']} (up to {validity['max_articulation_rad']:.4g} rad)"
-            ]
-            if validity["slip_saturated"]:
-                why.append(
-                    f"tyre slip past saturation (K |tan alpha| up to {validity['max_slip_ratio']:.3g})"
-                )
-            if validity["drive_force_ok"] is False:
-                why.append(
-                    f"drive force up to {validity['max_drive_force_N'] / 1000:.4g} kN > "
-                    f"{validity['drive_force_limit_N'] / 1000:.4g} kN"
-                )
+            why = branch_problems(validity)
             lines.append(
                 f"  WARNING: {validity['points_outside_range']} of {n} cycles "
                 f"({validity['stable_points_outside_range']} of them stable) are outside the model's range: "
