@@ -184,7 +184,7 @@ def _onset(spec, vehicle) -> tuple[str, dict, dict]:
         )
     except OnsetNotApplicable as reason:
         raise NotApplicable(str(reason)) from None
-    except SearchTimeout as error:  # a result (kept on resume): a larger budget_s is another run
+    except SearchTimeout as error:  # a result, run again on resume (the budget is the machine's)
         return "timeout", {"reason": str(error)}, {}
     return "completed", study.document(), {}
 
