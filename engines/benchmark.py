@@ -150,6 +150,34 @@ def _rhs_comparison(vehicle, repeat: int) -> None:
     )
 
 
+def _exudyn_cost_breakdown(vehicle, speed: float, start, repeat: int, native_s: float | None) -> None:
+    """Where Exudyn's time goes on a long chain: Newton iterations and the cost of each.
+
+    Prints the run as built, then the same model with its tyre user functions detached (the
+    chain then rolls straight: one Newton iteration per step): the floor that the speed
+    constraint's Python user functions, the post-step check and Exudyn's own step set, whatever
+    the tyre forces cost.
+    """
+    from combistab.engines import make_engine
+
+    engine = make_engine("exudyn", vehicle)
+    print("exudyn, where the time goes (60 s simulated):")
+    for case in ("as built", "tyre forces detached"):
+        if case != "as built":
+            # The engine's private model: a diagnostic of this benchmark only, never a result.
+            for _, item, _ in engine._model.tyre_functions:
+                engine._model.mbs.SetObjectParameter(item, "forceUserFunction", 0)
+        run = engine.run(speed, start, SIMULATED_S, outputs=False)
+        seconds = _median_seconds(lambda: engine.run(speed, start, SIMULATED_S, outputs=False), repeat)
+        iterations, steps = run.cost["newton_iterations"], run.cost["steps"]
+        ratio = seconds / native_s if native_s else float("nan")
+        print(
+            f"  {case:21s} {seconds:7.3f} s = {ratio:6.1f} x native; {steps} steps, "
+            f"{iterations / steps:.2f} Newton iterations per step, "
+            f"{1e6 * seconds / iterations:.1f} us per iteration ({run.status.value})"
+        )
+
+
 def _goal_s(name: str, default_vehicle: bool, native_s: float | None) -> float | None:
     """The wall-time goal [s] of one engine's 60 s integration (module docstring), if any."""
     if default_vehicle:
@@ -228,6 +256,8 @@ def main(argv: list[str] | None = None) -> int:
 
     if default_vehicle:
         _rhs_comparison(vehicle, args.repeat)
+    elif "exudyn" in names:
+        _exudyn_cost_breakdown(vehicle, speed, start, args.repeat, integrate.get("native"))
 
     critical = predict(vehicle, order=3).critical
     predicted = critical.speed_mps
