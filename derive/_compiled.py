@@ -40,17 +40,18 @@ def _compiler() -> str:
     return compiler
 
 
-def compile_shared_library(sources: list[Path], library: Path) -> Path:
+def compile_shared_library(sources: list[Path], library: Path, flags: tuple[str, ...] = ()) -> Path:
     """Compile C ``sources`` into the shared object ``library`` with :data:`COMPILE_FLAGS`.
 
-    Written to a temporary name in the same folder and renamed, so that parallel runs never load
-    a half-written library; :class:`CompilationError` with the compiler's message on failure.
+    ``flags`` are added after the sources (include folders, libraries to link). Written to a
+    temporary name in the same folder and renamed, so that parallel runs never load a
+    half-written library; :class:`CompilationError` with the compiler's message on failure.
     """
     compiler = _compiler()
     descriptor, staging = tempfile.mkstemp(prefix=".model-", suffix=".so", dir=library.parent)
     os.close(descriptor)
     try:
-        command = [compiler, *COMPILE_FLAGS, "-o", staging, *(str(s) for s in sources), "-lm"]
+        command = [compiler, *COMPILE_FLAGS, "-o", staging, *(str(s) for s in sources), *flags, "-lm"]
         completed = subprocess.run(command, capture_output=True, text=True)
         if completed.returncode != 0:
             raise CompilationError(f"{' '.join(command)} failed:\n{completed.stderr.strip()}")
@@ -61,22 +62,24 @@ def compile_shared_library(sources: list[Path], library: Path) -> Path:
     return library
 
 
-def cached_shared_library(source: str, folder: Path, stem: str) -> Path:
-    """``folder/<stem>-<hash of source>.so`` compiled from the C ``source``, built when absent.
+def cached_shared_library(source: str, folder: Path, stem: str, flags: tuple[str, ...] = ()) -> Path:
+    """``folder/<stem>-<hash of source and flags>.so`` compiled from C ``source``, built when absent.
 
-    The source is kept beside it (``.c``, same name) for whoever wants to read what runs; both
-    are written under temporary names and renamed, so parallel builds never read a half-written
-    file. :class:`CompilationError` on failure.
+    ``flags`` as for :func:`compile_shared_library`. The source is kept beside it (``.c``, same
+    name) for whoever wants to read what runs; both are written under temporary names and
+    renamed, so parallel builds never read a half-written file. :class:`CompilationError` on
+    failure.
     """
     folder.mkdir(parents=True, exist_ok=True)
-    name = f"{stem}-{hashlib.sha256(source.encode()).hexdigest()[:20]}"
+    digest = hashlib.sha256("\0".join([source, *flags]).encode()).hexdigest()[:20]
+    name = f"{stem}-{digest}"
     library = folder / f"{name}.so"
     if not library.exists():
         descriptor, staging = tempfile.mkstemp(prefix=f".{name}-", suffix=".c", dir=folder)
         with os.fdopen(descriptor, "w") as file:
             file.write(source)
         try:
-            compile_shared_library([Path(staging)], library)
+            compile_shared_library([Path(staging)], library, flags)
         finally:
             os.replace(staging, folder / f"{name}.c")
     return library

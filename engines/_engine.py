@@ -136,6 +136,9 @@ class Engine:
 
     name = "engine"
 
+    runs_in_parallel = False
+    """True for an engine whose :meth:`_run_many_impl` runs independent cases at once."""
+
     def __init__(self, vehicle):
         self.vehicle = vehicle
         self.state_names = state_names(len(vehicle.units))
@@ -165,6 +168,49 @@ class Engine:
         ``outputs=False`` skips the tyre and drive-force outputs (their arrays are then empty,
         shape (0, n_tyres) and (0,)), for runs that only need the states.
         """
+        state, samples = self._checked(speed, initial_state, duration, sample_step)
+        start = time.perf_counter()
+        raw = self._run_impl(float(speed), state, float(duration), samples, budget_s)
+        return self._result(float(speed), raw, time.perf_counter() - start, outputs)
+
+    def run_many(
+        self,
+        speeds,
+        initial_states,
+        duration: float,
+        *,
+        sample_step: float = 0.01,
+        budget_s: float = 300.0,
+        outputs: bool = True,
+    ) -> list[RunResult]:
+        """Independent runs, case k at ``speeds[k]`` from ``initial_states[k]``, each as :meth:`run`.
+
+        Engines with ``runs_in_parallel`` (``mujoco`` with its plugin: one ``mujoco.rollout``
+        batch on all cores) run them in :meth:`_run_many_impl`, with ``budget_s`` for the whole
+        batch and each result's ``wall_seconds`` the batch's wall time divided by the number of
+        cases; the others run them one after another.
+        """
+        speeds = [float(v) for v in speeds]
+        if len(speeds) != len(initial_states):
+            raise ValueError(f"{len(speeds)} speeds for {len(initial_states)} initial states")
+        if not self.runs_in_parallel:
+            return [
+                self.run(v, x, duration, sample_step=sample_step, budget_s=budget_s, outputs=outputs)
+                for v, x in zip(speeds, initial_states, strict=True)
+            ]
+        checked = [
+            self._checked(v, x, duration, sample_step) for v, x in zip(speeds, initial_states, strict=True)
+        ]
+        if not checked:
+            return []
+        states, samples = [c[0] for c in checked], checked[0][1]
+        start = time.perf_counter()
+        raws = self._run_many_impl(speeds, states, float(duration), samples, budget_s)
+        wall = (time.perf_counter() - start) / len(speeds)
+        return [self._result(v, raw, wall, outputs) for v, raw in zip(speeds, raws, strict=True)]
+
+    def _checked(self, speed, initial_state, duration, sample_step) -> tuple[np.ndarray, np.ndarray]:
+        """(the initial state (n_states,), the sample times (n_t,) [s]) after checking arguments."""
         if not 0 < speed < math.inf:
             raise ValueError(f"speed must be a finite number > 0 m/s, got {speed!r}")
         if not 0 < duration < math.inf:
@@ -179,13 +225,13 @@ class Engine:
         state = _check_state(initial_state, len(self.state_names))
         # k * sample_step up to the duration (rounding may not carry a sample past it).
         samples = sample_step * np.arange(int(np.floor(duration / sample_step + 1e-9)) + 1)
-        start = time.perf_counter()
-        times, states, status, message, cost = self._run_impl(
-            float(speed), state, float(duration), samples, budget_s
-        )
-        wall = time.perf_counter() - start
+        return state, samples
+
+    def _result(self, speed: float, raw, wall: float, outputs: bool) -> RunResult:
+        """The :class:`RunResult` of one ``_run_impl`` return value ``raw``."""
+        times, states, status, message, cost = raw
         if outputs:
-            slip, forces, drive = self._outputs(float(speed), states)
+            slip, forces, drive = self._outputs(speed, states)
         else:
             n_tyres = len(self.vehicle_tyres())
             slip, forces, drive = np.zeros((0, n_tyres)), np.zeros((0, n_tyres)), np.zeros(0)
@@ -194,7 +240,7 @@ class Engine:
             a.setflags(write=False)
         return RunResult(
             engine=self.name,
-            speed_mps=float(speed),
+            speed_mps=speed,
             states=self.state_names,
             t=arrays[0],
             x=arrays[1],
@@ -211,6 +257,11 @@ class Engine:
                 self.limits, arrays[1], arrays[2], arrays[4], n_articulations=len(self.vehicle.units) - 1
             ),
         )
+
+    def _run_many_impl(self, speeds, initial_states, duration, sample_times, budget_s) -> list[tuple]:
+        """``_run_impl`` return values of independent cases, for engines with ``runs_in_parallel``;
+        their ``_outputs`` must then work on any of the cases' states."""
+        raise NotImplementedError
 
     def _run_impl(self, speed, initial_state, duration, sample_times, budget_s):
         raise NotImplementedError

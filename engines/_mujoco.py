@@ -79,6 +79,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import math
+import os
 import threading
 import time
 import xml.etree.ElementTree as ElementTree
@@ -90,6 +91,15 @@ from combistab.derive import CompilationError, cached_shared_library, default_ca
 from combistab.scenarios import lumped_wheels
 
 from ._engine import JACKKNIFE, JACKKNIFE_RAD, NON_FINITE, ROLLING_BACK, Engine, Status
+from ._mujoco_plugin import (
+    INSTANCE_NAME,
+    PLUGIN_NAME,
+    STATE_FIELDS,
+    PluginWheel,
+    load_plugin,
+    plugin_config,
+)
+from ._mujoco_rollout import initial_full_state, rollout_runs
 from ._tyre import TyreModel, tyre_model
 
 _SIDE_NAMES = {1: "L", -1: "R"}
@@ -101,15 +111,32 @@ def _site_name(vehicle, wheel) -> str:
     return f"{vehicle.units[wheel.unit_index].name}.axle{wheel.axle_index}.{_SIDE_NAMES[wheel.side]}"
 
 
-def vehicle_mjcf(vehicle, *, step_s: float = 0.01) -> str:
+def vehicle_mjcf(
+    vehicle,
+    *,
+    step_s: float = 0.01,
+    plugin: dict[str, str] | None = None,
+    keyframe: tuple[list[float], list[float]] | None = None,
+) -> str:
     """The MJCF text of ``vehicle``: one body per unit, nested along the chain.
 
     Bodies are named after the units; joints are ``x``, ``y``, ``psi`` (unit 0) and ``phi_i``
     (unit i's hinge at its front hitch). Sites: ``<unit>.axle<k>.<L|R>`` at each lumped wheel,
     ``<unit>.rear_hitch`` and ``<unit>.front_hitch`` at the hitch points. Lengths in m, masses in
     kg, inertias in kg m^2, ``step_s`` (the RK4 step) in s.
+
+    ``plugin``: the attributes of a ``combistab.tyres`` instance (:func:`plugin_config`); the
+    model then carries the tyres and the drive itself: the instance, a site ``<unit 0>.drive`` at
+    unit 0's origin and the actuator ``drive`` (the plugin's drive force along unit 0's x axis).
+    ``keyframe``: (qpos, qvel) of keyframe 0, ``start``.
     """
     root = ElementTree.Element("mujoco", model=vehicle.name)
+    if plugin is not None:
+        extension = ElementTree.SubElement(root, "extension")
+        declared = ElementTree.SubElement(extension, "plugin", plugin=PLUGIN_NAME)
+        instance = ElementTree.SubElement(declared, "instance", name=INSTANCE_NAME)
+        for key, value in plugin.items():
+            ElementTree.SubElement(instance, "config", key=key, value=value)
     option = ElementTree.SubElement(root, "option", timestep=repr(step_s), integrator="RK4", gravity="0 0 0")
     ElementTree.SubElement(option, "flag", contact="disable", constraint="disable", autoreset="disable")
     parent = ElementTree.SubElement(root, "worldbody")
@@ -122,6 +149,8 @@ def vehicle_mjcf(vehicle, *, step_s: float = 0.01) -> str:
             ElementTree.SubElement(body, "joint", name="x", type="slide", axis="1 0 0")
             ElementTree.SubElement(body, "joint", name="y", type="slide", axis="0 1 0")
             ElementTree.SubElement(body, "joint", name="psi", type="hinge", axis="0 0 1")
+            if plugin is not None:
+                ElementTree.SubElement(body, "site", name=f"{unit.name}.drive", pos="0 0 0")
         else:
             ElementTree.SubElement(body, "joint", name=f"phi_{i}", type="hinge", axis="0 0 1")
             ElementTree.SubElement(body, "site", name=f"{unit.name}.front_hitch", pos="0 0 0")
@@ -141,6 +170,23 @@ def vehicle_mjcf(vehicle, *, step_s: float = 0.01) -> str:
             hitch = f"{unit.rear_hitch_x_m!r} 0 0"
             ElementTree.SubElement(body, "site", name=f"{unit.name}.rear_hitch", pos=hitch)
         parent, previous = body, unit
+    if plugin is not None:
+        actuator = ElementTree.SubElement(root, "actuator")
+        towing = vehicle.units[0].name
+        ElementTree.SubElement(
+            actuator,
+            "plugin",
+            name="drive",
+            plugin=PLUGIN_NAME,
+            instance=INSTANCE_NAME,
+            site=f"{towing}.drive",
+            gear="1 0 0 0 0 0",
+        )
+    if keyframe is not None:
+        qpos, qvel = keyframe
+        key = ElementTree.SubElement(ElementTree.SubElement(root, "keyframe"), "key", name="start")
+        key.set("qpos", " ".join(repr(float(v)) for v in qpos))
+        key.set("qvel", " ".join(repr(float(v)) for v in qvel))
     ElementTree.indent(root)
     return ElementTree.tostring(root, encoding="unicode")
 
@@ -297,12 +343,18 @@ class MujocoEngine(Engine):
         Rate beta [1/s] at which a drift of the forward speed from V is removed, in
         [0, 2 / step_s) for a stable correction; None (default) is 1 / step_s, which removes the
         error at the start of each step within that step.
-    forces : {"compiled", "python"}, keyword-only
-        The tyre forces in the callback: C generated for the model and compiled once (default;
-        needs ``gcc`` or ``$CC``, as native's compiled equations do), or their Python twin.
+    forces : {"plugin", "compiled", "python"}, keyword-only
+        Where the tyre and drive forces are computed: the MuJoCo engine plugin
+        ``combistab.tyres`` in C (default: MuJoCo steps alone, and :meth:`run_many` runs cases
+        as one ``mujoco.rollout`` batch on all cores; :mod:`._mujoco_plugin`), or a Python
+        ``mjcb_control`` callback calling C generated for the model (``"compiled"``) or doing
+        the arithmetic in Python (``"python"``), the references the plugin is tested against.
+        The plugin and ``"compiled"`` need ``gcc`` or ``$CC``, as native's compiled equations do.
 
     Attributes
     ----------
+    plugin_library : Path or None
+        The ``combistab.tyres`` library the model uses (None without the plugin).
     mjcf : str
         The generated MJCF text. ``model`` : the compiled ``mujoco.MjModel`` (built once;
         ``opt.timestep`` is set per sample interval of a run).
@@ -310,11 +362,11 @@ class MujocoEngine(Engine):
 
     name = "mujoco"
 
-    FORCES = ("compiled", "python")
-    """The two implementations of the tyre forces in the callback (see ``forces``)."""
+    FORCES = ("plugin", "compiled", "python")
+    """The implementations of the tyre and drive forces (see ``forces``)."""
 
     def __init__(
-        self, vehicle, *, step_s: float = 0.01, baumgarte_per_s: float | None = None, forces: str = "compiled"
+        self, vehicle, *, step_s: float = 0.01, baumgarte_per_s: float | None = None, forces: str = "plugin"
     ):
         super().__init__(vehicle)
         if forces not in self.FORCES:
@@ -338,7 +390,13 @@ class MujocoEngine(Engine):
         if names != self.vehicle_tyres():
             missing = sorted(set(self.vehicle_tyres()) - set(names))
             raise ValueError(f"every axle needs a positive static load; no lumped wheel for {missing}")
-        self.mjcf = vehicle_mjcf(vehicle, step_s=self.step_s)
+        self.runs_in_parallel = forces == "plugin"
+        self.plugin_library = load_plugin() if forces == "plugin" else None
+        if forces == "plugin":
+            # Each run sets its own speed in the plugin state; the attribute is the default.
+            self.mjcf = vehicle_mjcf(vehicle, step_s=self.step_s, plugin=self.plugin_attributes(1.0))
+        else:
+            self.mjcf = vehicle_mjcf(vehicle, step_s=self.step_s)
         self.model = mujoco.MjModel.from_xml_string(self.mjcf)
         self._n_angles = len(vehicle.units) - 1
         self._body_ids = [mujoco.mj_name2id(self.model, _BODY, unit.name) for unit in vehicle.units]
@@ -352,6 +410,28 @@ class MujocoEngine(Engine):
         ]
         self._hinges = self._hinge_dofs()
         self._compiled_kernel = self._build_kernel() if forces == "compiled" else None
+
+    def plugin_attributes(self, speed_mps: float) -> dict[str, str]:
+        """The ``combistab.tyres`` instance's attributes for this vehicle at ``speed_mps``."""
+        wheels = [
+            PluginWheel(
+                body=self.vehicle.units[w.unit_index].name,
+                law=w.tyre_model,
+                x_m=w.x_m,
+                y_m=w.y_m,
+                load_N=w.load_N,
+                cornering_stiffness_N_per_rad=w.cornering_stiffness_N_per_rad,
+                mu=w.mu,
+            )
+            for w in lumped_wheels(self.vehicle)
+        ]
+        return plugin_config(wheels, speed_mps, self.baumgarte_per_s)
+
+    def initial_qpos_qvel(self, speed: float, state) -> tuple[list[float], list[float]]:
+        """(qpos, qvel) of the common ``state`` at x = y = psi = 0 (see :meth:`_set_state`)."""
+        n = self._n_angles
+        state = [float(value) for value in state]
+        return [0.0, 0.0, 0.0, *state[:n]], [speed, state[n], state[n + 1], *state[n + 2 :]]
 
     def _hinge_dofs(self) -> list[tuple[int, int]]:
         """Per unit, (dof index, joint id) of its hinge: psi for unit 0, phi_i for unit i.
@@ -376,6 +456,9 @@ class MujocoEngine(Engine):
 
     def _control(self, data: mujoco.MjData, probe: _Probe) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
         """The ``mjcb_control`` function for ``data``: tyre and drive forces into qfrc_passive."""
+        if self.forces == "plugin":
+            # Its model carries the plugin: a callback on top would apply the forces twice.
+            raise RuntimeError("the plugin engine's model has its forces inside; it takes no callback")
         model, nv = self.model, self.model.nv
         solve_m, zero = mujoco.mj_solveM, mujoco.mju_zero
         dot, add_to_scaled = mujoco.mju_dot, mujoco.mju_addToScl
@@ -527,10 +610,7 @@ class MujocoEngine(Engine):
         The motion does not depend on the heading, so every run and output starts from psi = 0,
         where (x', y') = (V, v).
         """
-        n = self._n_angles
-        state = [float(value) for value in state]
-        data.qpos[:] = [0.0, 0.0, 0.0, *state[:n]]
-        data.qvel[:] = [speed, state[n], state[n + 1], *state[n + 2 :]]
+        data.qpos[:], data.qvel[:] = self.initial_qpos_qvel(speed, state)
 
     @staticmethod
     def _common_state(qpos: list[float], qvel: list[float]) -> list[float]:
@@ -540,6 +620,55 @@ class MujocoEngine(Engine):
         return [*qpos[3:], lateral, qvel[2], *qvel[3:]]
 
     def _run_impl(self, speed, initial_state, duration, sample_times, budget_s):
+        if self.forces == "plugin":
+            return self._run_many_impl([speed], [initial_state], duration, sample_times, budget_s)[0]
+        return self._run_callback(speed, initial_state, duration, sample_times, budget_s)
+
+    def _run_many_impl(self, speeds, initial_states, duration, sample_times, budget_s):
+        """The cases as one ``mujoco.rollout`` batch on all cores (:mod:`._mujoco_rollout`)."""
+        data = mujoco.MjData(self.model)
+        cases = [
+            initial_full_state(self.model, data, *self.initial_qpos_qvel(v, x), v)
+            for v, x in zip(speeds, initial_states, strict=True)
+        ]
+        raws = []
+        started = [max(map(abs, x[: self._n_angles]), default=0.0) >= JACKKNIFE_RAD for x in initial_states]
+        threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+        rolled = iter(
+            rollout_runs(
+                self.model,
+                np.array([c for c, bad in zip(cases, started, strict=True) if not bad]).reshape(
+                    -1, len(cases[0])
+                ),
+                sample_times,
+                self.step_s,
+                budget_s,
+                n_angles=self._n_angles,
+                threads=threads,
+            )
+            if not all(started)
+            else []
+        )
+        for x, bad in zip(initial_states, started, strict=True):
+            if bad:
+                message = f"diverged at t = 0.0000 s: {JACKKNIFE}"
+                cost = {"steps": 0, "evaluations": 0, "max_speed_error_mps": 0.0, "max_step_drift_mps": 0.0}
+                raws.append((sample_times[:1], np.array([x], dtype=float), Status.DIVERGED, message, cost))
+                continue
+            run = next(rolled)
+            states = self._common_states(run.qpos, run.qvel)
+            if len(states):
+                states[0] = x  # the initial state exactly as given
+            raws.append((run.t, states, run.status, run.message, run.cost))
+        return raws
+
+    def _common_states(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+        """(n_t, n_states) common states from qpos (n_t, nq), qvel (n_t, nv); v = e_y . p0'."""
+        psi = qpos[:, 2]
+        lateral = -np.sin(psi) * qvel[:, 0] + np.cos(psi) * qvel[:, 1]
+        return np.column_stack([qpos[:, 3:], lateral, qvel[:, 2], qvel[:, 3:]])
+
+    def _run_callback(self, speed, initial_state, duration, sample_times, budget_s):
         """Step RK4 from ``initial_state`` through ``sample_times`` (n_t,) [s]; see the contract.
 
         ``cost``: ``steps``, ``callback_calls`` (one per RK4 stage) and, as diagnostics,
@@ -615,6 +744,38 @@ class MujocoEngine(Engine):
         return sample_times[:recorded], states[:recorded], status, message, cost
 
     def _outputs(self, speed: float, states: np.ndarray):
+        if self.forces == "plugin":
+            return self._plugin_outputs(speed, states)
+        return self._callback_outputs(speed, states)
+
+    def _plugin_outputs(self, speed: float, states: np.ndarray):
+        """Slip angles [rad], tyre forces [N] and drive force [N] as the plugin computes them.
+
+        Each state is set at psi = 0 with u0 = V and the plugin's speed correction zero, and
+        ``mj_forward`` runs; the plugin state holds the evaluation's tan(slip), forces and drive
+        force. Rows from a state outside the model's range on are NaN. Shapes as the callback's.
+        """
+        n_tyres = len(self._wheels)
+        slips, forces = np.zeros((len(states), n_tyres)), np.zeros((len(states), n_tyres))
+        drive = np.zeros(len(states))
+        data = mujoco.MjData(self.model)
+        first = len(STATE_FIELDS)
+        trouble, drive_at = STATE_FIELDS.index("trouble"), STATE_FIELDS.index("drive")
+        for j, state in enumerate(states):
+            mujoco.mj_resetData(self.model, data)
+            self._set_state(data, speed, state)
+            data.plugin_state[STATE_FIELDS.index("speed")] = speed
+            mujoco.mj_forward(self.model, data)
+            plugin = data.plugin_state
+            if plugin[trouble] != 0:
+                slips[j:], forces[j:], drive[j:] = np.nan, np.nan, np.nan
+                break
+            slips[j] = plugin[first : first + n_tyres]
+            forces[j] = plugin[first + n_tyres : first + 2 * n_tyres]
+            drive[j] = plugin[drive_at]
+        return np.arctan(slips), forces, drive
+
+    def _callback_outputs(self, speed: float, states: np.ndarray):
         """Slip angles [rad], tyre forces [N] and drive force [N] as the callback computes them.
 
         Each state is set at psi = 0 with u0 = V (so the Baumgarte term is zero) and ``mj_forward``

@@ -73,13 +73,15 @@ def test_generated_model_has_one_body_per_unit_and_the_vehicle_numbers(stem):
         np.testing.assert_array_equal(body.ipos, [unit.cm_x_m, 0.0, 0.0])
     wheel_sites = [model.site(s).name for s in range(model.nsite) if ".axle" in model.site(s).name]
     assert wheel_sites == engine.vehicle_tyres()
-    assert model.nsite == len(lumped_wheels(vehicle)) + 2 * (n - 1)
+    # The wheels, two hitch sites per hitch and the drive's site at unit 0's origin (the plugin's).
+    assert model.nsite == len(lumped_wheels(vehicle)) + 2 * (n - 1) + 1
 
 
 def test_a_double_model_counts():
     model = make_engine("mujoco", load_vehicle(bundled_vehicle("a_double"))).model
-    # 4 units: world + 4 bodies; x, y, psi + 3 hitch hinges; 12 lumped wheels + 3 x 2 hitch sites.
-    assert (model.nbody, model.njnt, model.nv, model.nsite) == (5, 6, 6, 18)
+    # 4 units: world + 4 bodies; x, y, psi + 3 hitch hinges; 12 lumped wheels + 3 x 2 hitch sites
+    # + the drive's site; one actuator, the drive.
+    assert (model.nbody, model.njnt, model.nv, model.nsite, model.nu) == (5, 6, 6, 19, 1)
 
 
 def test_hitches_stay_closed_and_wheels_sit_where_the_file_says(a_double, rng):
@@ -123,7 +125,7 @@ def test_near_critical_speed_agrees_with_native_and_holds_the_speed(engine, nati
     reference = native.run(speed, initial, 60.0, outputs=False)
     assert result.status is Status.COMPLETED and result.message == "the run reached its duration"
     # RK4: one mj_forward at the step's start plus three stage evaluations per step.
-    assert result.cost["steps"] == 6000 and result.cost["callback_calls"] == 4 * 6000
+    assert result.cost["steps"] == 6000 and result.cost["evaluations"] == 4 * 6000
     np.testing.assert_allclose(result.t, reference.t, rtol=0, atol=1e-12)
     # The issue's bound. Measured 3.8e-10 and 5.3e-10 rad: RK4's error at h = 0.01 on a
     # 0.01 rad oscillation (it drops ~20x at h = 0.005: fourth order).
@@ -263,15 +265,19 @@ def test_an_initial_state_outside_the_range_diverges_at_once(engine):
     assert folded.message == "diverged at t = 0.0000 s: an articulation angle reached 90 degrees (jackknife)"
 
 
-def test_budget_ends_the_run_with_timeout(engine):
+@pytest.mark.parametrize(("forces", "steps"), [("plugin", 0), ("compiled", 1)])
+def test_budget_ends_the_run_with_timeout(vehicle, forces, steps):
+    # The callback engine checks the clock after every step, the plugin's before every chunk of
+    # steps (mujoco.rollout): a spent budget stops either before it has a second sample.
+    engine = make_engine("mujoco", vehicle, forces=forces)
     result = engine.run(20.0, [0.0, 0.0, 0.0, 0.01], 60.0, budget_s=1e-9)
     assert result.status is Status.TIMEOUT and "budget" in result.message
-    assert result.cost["steps"] == 1 and len(result.t) == 1
+    assert result.cost["steps"] == steps and len(result.t) == 1
     assert mujoco.get_mjcb_control() is None
 
 
 def test_callback_is_installed_only_during_a_run_and_always_reset(vehicle, monkeypatch):
-    engine = make_engine("mujoco", vehicle)
+    engine = make_engine("mujoco", vehicle, forces="compiled")
     seen = []
     original = engine._control
 
@@ -326,14 +332,17 @@ def test_a_previous_callback_is_restored():
         mujoco.set_mjcb_control(None)
 
 
-def test_runs_in_threads_take_turns_and_equal_serial_runs(engine):
+@pytest.mark.parametrize("forces", ["plugin", "compiled"])
+def test_runs_in_threads_take_turns_and_equal_serial_runs(vehicle, forces):
+    # Callback engines take turns (one mjcb_control per process); the plugin's runs go at once.
     from concurrent.futures import ThreadPoolExecutor
 
+    engine = make_engine("mujoco", vehicle, forces=forces)
     initials = [[0.01 * k, 0.0, 0.0, 0.0] for k in range(1, 5)]
     serial = [engine.run(22.0, y0, 3.0).x for y0 in initials]
     with ThreadPoolExecutor(max_workers=4) as pool:
         threaded = list(pool.map(lambda y0: engine.run(22.0, y0, 3.0).x, initials))
-    # Same engine, same arithmetic: bit for bit, unless a run saw another's callback.
+    # Same engine, same arithmetic: bit for bit, unless a run saw another's callback or data.
     for a, b in zip(serial, threaded, strict=True):
         np.testing.assert_array_equal(a, b)
     assert mujoco.get_mjcb_control() is None
@@ -396,7 +405,8 @@ def test_compiled_tyre_forces_equal_their_python_twin(stem, rng):
     # rad, |v| <= 1 m/s, |r|, |dphi_i| <= 0.5 rad/s at 10..35 m/s, as in test_independent_model):
     # MuJoCo's accelerations with each installed, and the tyre and drive-force outputs.
     vehicle = load_vehicle(bundled_vehicle(stem))
-    compiled, twin = make_engine("mujoco", vehicle), make_engine("mujoco", vehicle, forces="python")
+    compiled = make_engine("mujoco", vehicle, forces="compiled")
+    twin = make_engine("mujoco", vehicle, forces="python")
     n = len(vehicle.units)
     for _ in range(20):
         state = np.concatenate(

@@ -37,6 +37,7 @@ import pytest
 from combistab.derive import CompiledRHS, derive, parameter_values
 from combistab.engines import make_engine, tyre_model
 from combistab.engines._mujoco import _Probe, control_callback
+from combistab.engines._mujoco_plugin import STATE_FIELDS
 from combistab.scenarios import bundled_vehicle, load_vehicle
 from combistab.scenarios._vehicle_chain import chain_vehicle, chain_vehicle_text
 
@@ -76,14 +77,21 @@ def relative_error(value, reference) -> float:
 
 
 def mujoco_rate(engine, speed: float, y) -> np.ndarray:
-    """y' from MuJoCo's qacc after mj_forward at the state (psi = 0, x' = V, y' = v)."""
+    """y' from MuJoCo's qacc after mj_forward at the state (psi = 0, x' = V, y' = v), with the
+    engine's plugin (its speed in the plugin state) or its callback installed."""
     n = engine._n_angles
     data = mujoco.MjData(engine.model)
-    probe = _Probe(len(engine._wheels))
-    with control_callback(engine._control(data, probe)):
+    if engine.forces == "plugin":
         engine._set_state(data, speed, y)
+        data.plugin_state[STATE_FIELDS.index("speed")] = speed
         mujoco.mj_forward(engine.model, data)
-    assert probe.error is None and probe.trouble is None
+        assert data.plugin_state[STATE_FIELDS.index("trouble")] == 0
+    else:
+        probe = _Probe(len(engine._wheels))
+        with control_callback(engine._control(data, probe)):
+            engine._set_state(data, speed, y)
+            mujoco.mj_forward(engine.model, data)
+        assert probe.error is None and probe.trouble is None
     qacc = data.qacc.copy()
     # v = -sin(psi) x' + cos(psi) y', so at psi = 0: v' = y'' - r x' = y'' - r V.
     return np.concatenate([y[n + 2 :], [qacc[1] - y[n + 1] * speed, qacc[2]], qacc[3:]])
@@ -231,9 +239,11 @@ def test_full_equations_match_the_independent_model(derived, rng, stem):
 # -- the engines -----------------------------------------------------------------------------
 
 
+@pytest.mark.parametrize("forces", ["plugin", "python"])
 @pytest.mark.parametrize("stem", STEMS)
-def test_mujoco_accelerations_match_the_independent_model(rng, stem):
-    engine = make_engine("mujoco", load_vehicle(bundled_vehicle(stem)))
+def test_mujoco_accelerations_match_the_independent_model(rng, stem, forces):
+    # The engine's plugin (its default) and the callback's Python twin, each alone.
+    engine = make_engine("mujoco", load_vehicle(bundled_vehicle(stem)), forces=forces)
     units = im.read_units(bundled_vehicle(stem))
     for speed, y in random_states(rng, units, 100):
         assert (

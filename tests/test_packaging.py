@@ -105,3 +105,13 @@ def test_install_into_fresh_venv_and_run_from_elsewhere(editable, tmp_path):
     loads = _run(combistab, "loads", paths["tractor_semitrailer"], "--json", cwd=outside)
     assert loads.returncode == 0, loads.stderr
     assert json.loads(loads.stdout)["vehicle"] == "tractor-semitrailer"
+
+    # The MuJoCo plugin's C template is package data: its source is complete from an install.
+    template = _run(
+        python,
+        "-c",
+        "from combistab.engines._mujoco_plugin import plugin_source; s = plugin_source(); "
+        "print('law_schallamach_turner' in s and 'mjPLUGIN_LIB_INIT' in s)",
+        cwd=outside,
+    )
+    assert template.returncode == 0 and template.stdout.strip() == "True", template.stderr
