@@ -235,14 +235,28 @@ def onset_speed(
     samples: list[tuple[float, float]] = []
     errors: dict[float, float] = {}
 
-    def sigma(speed: float) -> float:
+    def sigmas(speeds: list[float]) -> list[float]:
+        """sigma at each of ``speeds``: one batch on an engine that runs cases in parallel (the
+        search's budget checked once, before it), else one run after another."""
+        if len(speeds) > 1 and not engine.runs_in_parallel:
+            return [sigma(speed) for speed in speeds]
         if deadline.spent():
             raise SearchTimeout(
                 f"the wall-clock budget of {budget_s:g} s was spent after {len(samples)} runs "
                 f"(sigma(V) samples {samples}); raise the budget to search longer"
             )
         budget = min(run_budget_s, deadline.remaining())
-        result = engine.run(speed, initial, duration_s, outputs=False, budget_s=budget)
+        results = (
+            engine.run_many(speeds, [initial] * len(speeds), duration_s, outputs=False, budget_s=budget)
+            if len(speeds) > 1
+            else [engine.run(speeds[0], initial, duration_s, outputs=False, budget_s=budget)]
+        )
+        return [rate_of(speed, result) for speed, result in zip(speeds, results, strict=True)]
+
+    def sigma(speed: float) -> float:
+        return sigmas([speed])[0]
+
+    def rate_of(speed: float, result) -> float:
         if result.status is Status.FAILED:
             raise EngineRunFailed(f"the {engine.name} run at V = {speed:.6g} m/s failed: {result.message}")
         if result.status is Status.TIMEOUT:
@@ -267,7 +281,7 @@ def onset_speed(
 
     step = 0.01 * guess_mps
     a, b = guess_mps - step, guess_mps + step
-    fa, fb = sigma(a), sigma(b)
+    fa, fb = sigmas([a, b])  # independent: in parallel where the engine can
     while fa * fb > 0 and len(samples) < max_runs:
         step *= 2
         if fa > 0:  # unstable at both ends: look lower

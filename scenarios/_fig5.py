@@ -364,9 +364,22 @@ def fig5(
                 if threshold.converged
                 else []
             )
-            for k, (label, factor) in enumerate(plan):
-                amplitude = factor * threshold.threshold_rad
-                if deadline.spent():
+            amplitudes = [factor * threshold.threshold_rad for _, factor in plan]
+            # Independent runs: one batch on an engine that runs cases in parallel.
+            batch = (
+                iter(
+                    engine.run_many(
+                        [speed] * len(plan),
+                        [a * direction for a in amplitudes],
+                        duration_s,
+                        budget_s=min(RUN_BUDGET_S, deadline.remaining()),
+                    )
+                )
+                if plan and engine.runs_in_parallel and not deadline.spent()
+                else None
+            )
+            for k, ((label, _), amplitude) in enumerate(zip(plan, amplitudes, strict=True)):
+                if batch is None and deadline.spent():
                     done = ", ".join(f"({c.label})" for c in cases)
                     status = TIMEOUT
                     message = (
@@ -376,8 +389,11 @@ def fig5(
                         + f"{', '.join(f'({m})' for m, _ in plan[k:])} not run"
                     )
                     break
-                budget = min(RUN_BUDGET_S, deadline.remaining())
-                run = engine.run(speed, amplitude * direction, duration_s, budget_s=budget)
+                if batch is not None:
+                    run = next(batch)
+                else:
+                    budget = min(RUN_BUDGET_S, deadline.remaining())
+                    run = engine.run(speed, amplitude * direction, duration_s, budget_s=budget)
                 outcome, when = classify(run, amplitude)  # raises on a failed run
                 if run.status is Status.TIMEOUT:
                     status = TIMEOUT
