@@ -27,6 +27,8 @@ from ._critical_mode import critical_mode_envelope as critical_mode_envelope
 from ._engine import Engine as Engine
 from ._engine import RunResult as RunResult
 from ._engine import Status as Status
+from ._export import EXPORTERS as EXPORTERS
+from ._export import export_model as export_model
 from ._onset import GrowthRate as GrowthRate
 from ._onset import Onset as Onset
 from ._onset import growth_rate as growth_rate

@@ -15,9 +15,10 @@ import traceback
 from collections.abc import Sequence
 
 from ._bundled import bundled_vehicles
-from ._cli_arguments import finite_number, output_file, output_folder, state_values
+from ._cli_arguments import disturbed_state, finite_number, output_file, output_folder
 from ._cli_batch import EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, EXIT_INVALID_INPUT, EXIT_OK, add_batch_parsers
 from ._cli_cycles import add_cycles_parser
+from ._cli_export import add_export_parser
 from ._json_output import json_text, write_atomic
 from ._loads_report import loads_document, loads_table
 from ._problems import InputFileError, InvalidInputError
@@ -244,23 +245,17 @@ def _predict(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+DISTURBANCE_HELP = (
+    "initial state value, repeatable (e.g. phi_1=0.05, dphi_1=0.01, v=0.1); "
+    "default dphi_1=0.01 (r=0.01 on a single unit)"
+)
+"""The help of ``--disturbance`` (``simulate``, ``export``)."""
+
 SIMULATE_SAMPLE_STEP_S = 0.01
 """Spacing of the samples ``simulate`` returns, records and prints [s]."""
 SIMULATE_SAMPLES = (10, 360_000)
 """Fewest and most samples of one ``simulate`` run: at least a few, and at most one hour
 simulated (the arrays of a 3-unit run then take about 100 MB; 1e9 s asked for 745 GiB)."""
-
-
-def _disturbance(texts: list[str] | None, states: tuple[str, ...]):
-    import numpy as np
-    from combistab.engines import kick_state
-
-    initial = np.zeros(len(states))
-    # By default a kick of the first rate state that exists (dphi_1; r on a single unit).
-    default = f"{kick_state(states)}=0.01"
-    for name, value in state_values("--disturbance", texts or [default], states).items():
-        initial[states.index(name)] = value
-    return initial
 
 
 def _simulate_duration(duration: float) -> float:
@@ -280,7 +275,7 @@ def _simulate(args: argparse.Namespace) -> int:
     rrd = output_file("--rrd", args.rrd, sibling_suffix=".csv") if args.rrd else None
     png = output_file("--png", args.png) if args.png else None
     vehicle = load_vehicle(args.file)
-    initial = _disturbance(args.disturbance, state_names(len(vehicle.units)))
+    initial = disturbed_state(args.disturbance, state_names(len(vehicle.units)))
     engine = _engine(args.engine, vehicle)
     result = engine.run(speed, initial, duration, sample_step=SIMULATE_SAMPLE_STEP_S)
     written = []
@@ -533,8 +528,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--disturbance",
         action="append",
         metavar="STATE=VALUE",
-        help="initial state value, repeatable (e.g. phi_1=0.05, dphi_1=0.01, v=0.1); "
-        "default dphi_1=0.01 (r=0.01 on a single unit)",
+        help=DISTURBANCE_HELP,
     )
     simulate.add_argument("--json", action="store_true", help="print the run as JSON")
     simulate.add_argument(
@@ -600,6 +594,7 @@ def build_parser() -> argparse.ArgumentParser:
     figure5.set_defaults(run=_fig5)
 
     add_cycles_parser(commands)
+    add_export_parser(commands, DISTURBANCE_HELP)
     add_batch_parsers(commands)
 
     vehicles = commands.add_parser("vehicles", help="list the bundled vehicle files and their paths")
@@ -656,7 +651,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             return EXIT_TERMINATED
         print("combistab: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except Exception:  # noqa: BLE001 - the CLI's last line of defence: report, exit 1
+    except Exception as error:  # noqa: BLE001 - the CLI's last line of defence: report, exit 1
+        # Imported here, on the error path only: derive/ loads SymPy (1.3 s), which most
+        # commands never need.
+        from combistab.derive import CompilationError
+
+        if isinstance(error, CompilationError):  # no C compiler, or it failed: the message says
+            print(f"combistab: {error}", file=sys.stderr)
+            return EXIT_INTERNAL_ERROR
         print("combistab: internal error (please report it with the traceback below)", file=sys.stderr)
         traceback.print_exc()
         return EXIT_INTERNAL_ERROR

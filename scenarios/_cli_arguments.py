@@ -124,3 +124,18 @@ def output_folder(option: str, text: str) -> Path:
         return path
     _creatable(option, path)
     return path
+
+
+def disturbed_state(texts: Sequence[str] | None, states: Sequence[str]):
+    """The initial state (n_states,) of ``--disturbance STATE=VALUE`` options, zero elsewhere.
+
+    Without any, a kick of 0.01 on the first rate state that exists (dphi_1; r on a single unit).
+    """
+    import numpy as np
+    from combistab.engines import kick_state
+
+    initial = np.zeros(len(states))
+    default = f"{kick_state(tuple(states))}=0.01"
+    for name, value in state_values("--disturbance", texts or [default], states).items():
+        initial[list(states).index(name)] = value
+    return initial
