@@ -29,6 +29,7 @@ Run: ``python -m combistab.engines.benchmark [--repeat 5] [--engines native,exud
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import time
@@ -178,6 +179,90 @@ def _exudyn_cost_breakdown(vehicle, speed: float, start, repeat: int, native_s: 
         )
 
 
+ROLLOUT_RUNS = 32
+"""Runs of the rollout benchmark (issue 15: 32 runs on 2 threads >= 1.8x faster than serial)."""
+
+
+def _mujoco_plugin_figures(vehicle, speed: float, start, repeat: int, native_s: float | None) -> None:
+    """The plugin engine beside the callback engine, MuJoCo's own floor, and threaded rollouts.
+
+    - ``mujoco`` (the ``combistab.tyres`` plugin) and ``forces="compiled"`` (the callback with
+      the compiled tyre kernel, the engine before the plugin), 60 s integration medians;
+    - the floor: the same model without tyres and drive (no plugin), 60 s of RK4 steps by
+      ``mujoco.rollout``: what MuJoCo itself costs at this step;
+    - :data:`ROLLOUT_RUNS` runs (speeds spread over +-10 %) by ``run_many``: on one thread and
+      on every core of this process, medians, the speed-up and whether the states are identical.
+    """
+    import mujoco
+    from combistab.engines import make_engine
+    from combistab.engines._mujoco import vehicle_mjcf
+    from combistab.engines._mujoco_rollout import initial_full_state, rollout_runs
+
+    print("mujoco, plugin against callback (60 s simulated):")
+    times = {}
+    for forces in ("plugin", "compiled"):
+        engine = make_engine("mujoco", vehicle, forces=forces)
+        engine.run(speed, start, 1.0)
+        times[forces] = _median_seconds(
+            lambda e=engine: e.run(speed, start, SIMULATED_S, outputs=False), repeat
+        )
+        ratio = times[forces] / native_s if native_s else float("nan")
+        print(f"  {forces:8s} {times[forces]:8.4f} s = {ratio:6.1f} x native")
+    print(f"  plugin is {times['compiled'] / times['plugin']:.2f}x faster than the callback")
+    bare = mujoco.MjModel.from_xml_string(vehicle_mjcf(vehicle))
+    data = mujoco.MjData(bare)
+    data.qvel[0] = speed
+    state = np.empty(mujoco.mj_stateSize(bare, mujoco.mjtState.mjSTATE_FULLPHYSICS.value))
+    mujoco.mj_getState(bare, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS.value)
+    sample_times = 0.01 * np.arange(int(SIMULATED_S / 0.01) + 1)
+
+    def floor():
+        from mujoco import rollout
+
+        rollout.rollout(bare, data, state[None], nstep=len(sample_times) - 1)
+
+    floor_s = _median_seconds(floor, repeat)
+    ratio = floor_s / native_s if native_s else float("nan")
+    print(
+        f"  MuJoCo alone (no tyres, no drive: {len(sample_times) - 1} RK4 steps): {floor_s:.4f} s = "
+        f"{ratio:.1f} x native; the plugin adds {times['plugin'] / floor_s - 1:+.0%}"
+    )
+    engine = make_engine("mujoco", vehicle)
+    speeds = list(np.linspace(0.9 * speed, 1.1 * speed, ROLLOUT_RUNS))
+    starts = [np.asarray(start, dtype=float)] * ROLLOUT_RUNS
+    cases = np.array(
+        [
+            initial_full_state(engine.model, mujoco.MjData(engine.model), *engine.initial_qpos_qvel(v, x), v)
+            for v, x in zip(speeds, starts, strict=True)
+        ]
+    )
+    threads = len(os.sched_getaffinity(0))
+    results, medians = {}, {}
+    for n in (1, threads):
+
+        def batch(n=n):
+            results[n] = rollout_runs(
+                engine.model,
+                cases,
+                sample_times,
+                engine.step_s,
+                1e9,
+                n_angles=len(vehicle.units) - 1,
+                threads=n,
+            )
+
+        medians[n] = _median_seconds(batch, repeat)
+    identical = all(
+        np.array_equal(a.qpos, b.qpos) and np.array_equal(a.qvel, b.qvel)
+        for a, b in zip(results[1], results[threads], strict=True)
+    )
+    print(
+        f"  rollout of {ROLLOUT_RUNS} runs: 1 thread {medians[1]:.3f} s, {threads} threads "
+        f"{medians[threads]:.3f} s: {medians[1] / medians[threads]:.2f}x faster; states "
+        f"{'bit-identical' if identical else 'DIFFERENT'} (goal on 2 threads: >= 1.8x, identical)"
+    )
+
+
 def _goal_s(name: str, default_vehicle: bool, native_s: float | None) -> float | None:
     """The wall-time goal [s] of one engine's 60 s integration (module docstring), if any."""
     if default_vehicle:
@@ -258,6 +343,8 @@ def main(argv: list[str] | None = None) -> int:
         _rhs_comparison(vehicle, args.repeat)
     elif "exudyn" in names:
         _exudyn_cost_breakdown(vehicle, speed, start, args.repeat, integrate.get("native"))
+    if "mujoco" in names:
+        _mujoco_plugin_figures(vehicle, speed, start, args.repeat, integrate.get("native"))
 
     critical = predict(vehicle, order=3).critical
     predicted = critical.speed_mps

@@ -134,7 +134,18 @@ CHAIN_KANE_TESTS = [
     "tests/test_predict_vehicle.py",
 ]
 EXUDYN_TESTS = [*_independent(MODEL), "tests/test_engines_exudyn.py", "tests/test_engines_cross.py"]
-MUJOCO_TESTS = [*_independent(MODEL), "tests/test_engines_mujoco.py", "tests/test_engines_cross.py"]
+MUJOCO_TESTS = [
+    *_independent(MODEL),
+    "tests/test_engines_mujoco.py",
+    "tests/test_engines_mujoco_plugin.py",
+    "tests/test_engines_cross.py",
+]
+PLUGIN_TESTS = [
+    "tests/test_engines_mujoco_plugin.py",
+    "tests/test_engines_mujoco.py",
+    *_independent(MODEL),
+    "tests/test_engines_cross.py",
+]
 
 TESTS = {
     "engines/_schallamach_turner.py": TYRE_TESTS,
@@ -146,12 +157,14 @@ TESTS = {
     "engines/_native.py": ["tests/test_engines_native.py"],
     "engines/_exudyn.py": EXUDYN_TESTS,
     "engines/_mujoco.py": MUJOCO_TESTS,
+    "engines/_mujoco_tyre_plugin.c": PLUGIN_TESTS,
 }
 
 T, L = "engines/_schallamach_turner.py", "scenarios/_static_loads.py"
 S, N = "derive/_series.py", "derive/_normal_form.py"
 CK = "derive/_chain_kane.py"
 K, NAT, EX, MJ = "derive/_kane.py", "engines/_native.py", "engines/_exudyn.py", "engines/_mujoco.py"
+PL = "engines/_mujoco_tyre_plugin.c"
 
 MUTANTS = [
     # -- the tyre law (the full law and its series) --
@@ -343,6 +356,30 @@ MUTANTS = [
            "drive = (probe.speed_rate - v0 * r0 -",
            "drive = (probe.speed_rate + v0 * r0 -",
            "drive force: sign of v r"),
+    # -- the MuJoCo engine plugin (C): kinematics, force application, drive, projection --
+    Mutant("P1", PL,
+           "double t = (v + r * w->x) / longitudinal;",
+           "double t = (v + 1.001 * r * w->x) / longitudinal;",
+           "plugin: tan slip r x x 1.001"),
+    Mutant("P2", PL, "moment += w->x * s;", "moment += 1.001 * w->x * s;", "plugin: tyre moment arm x 1.001"),
+    Mutant("P3", PL,
+           "mjtNum force[3] = {lateral * R[1], lateral * R[4], lateral * R[7]};",
+           "mjtNum force[3] = {lateral * R[0], lateral * R[3], lateral * R[6]};",
+           "plugin: tyre force along the unit's x axis instead of y"),
+    Mutant("P4", PL,
+           "drive = (state[STATE_RATE] - v0 * r0 -",
+           "drive = (state[STATE_RATE] + v0 * r0 -",
+           "plugin: drive force, sign of v r"),
+    Mutant("P5", PL,
+           "d->qvel[i] -= solution[i] * scale;",
+           "d->qvel[i] -= 0.5 * solution[i] * scale;",
+           "plugin: half the speed projection after each step"),
+    Mutant("P6", PL,
+           "state[STATE_RATE] = -tyres->baumgarte * error;",
+           "state[STATE_RATE] = tyres->baumgarte * error;",
+           "plugin: Baumgarte correction with the wrong sign",
+           equivalent="the projection after each step leaves u0 - V at rounding (<= 7e-15 m/s, "
+           "measured), so the correction a = -+beta (u0 - V) is ~1e-12 m/s^2 of either sign"),
     # -- at the goal's threshold: a 1e-4 relative change of K3, K5, the loads, the law's shape --
     Mutant("G1", T,
            "(m.sin(2 * theta) + 2 * theta)",
