@@ -146,9 +146,12 @@ def rollout_runs(
         raise ValueError("the plugin engine needs equally spaced sample times")
     per_sample = max(1, math.ceil(sample_step / step_s - 1e-9))
     model.opt.timestep = sample_step / per_sample
-    samples = [np.zeros((n_t, layout.size)) for _ in range(n_cases)]
+    # Per case, qpos and qvel side by side at each sample time (not the whole state: an hour
+    # simulated on 8 units would take 220 MB).
+    positions = np.r_[layout.qpos, layout.qvel]
+    samples = [np.zeros((n_t, len(positions))) for _ in range(n_cases)]
     for case in range(n_cases):
-        samples[case][0] = initial_states[case]
+        samples[case][0] = initial_states[case][positions]
     reached = [1] * n_cases  # samples recorded
     ends: list[tuple[Status, str] | None] = [None] * n_cases
     drift = [0.0] * n_cases
@@ -185,7 +188,8 @@ def rollout_runs(
                         residual[case], float(np.max(np.abs(plugin[:, STATE_FIELDS.index("residual")])))
                     )
                 complete = len(good) // per_sample if bad is not None else n_samples
-                samples[case][done : done + complete] = trajectory[per_sample - 1 :: per_sample][:complete]
+                sampled = trajectory[per_sample - 1 :: per_sample][:complete]
+                samples[case][done : done + complete] = sampled[:, positions]
                 reached[case] = done + complete
                 steps_taken[case] += n_steps if bad is None else bad[0] + 1
                 if bad is not None:
@@ -199,6 +203,7 @@ def rollout_runs(
     for case in range(n_cases):
         status, message = ends[case] or (Status.COMPLETED, "")
         kept = samples[case][: reached[case]]
+        nq = layout.qpos.stop - layout.qpos.start
         cost = {
             "steps": steps_taken[case],
             "evaluations": 4 * steps_taken[case],
@@ -208,8 +213,8 @@ def rollout_runs(
         runs.append(
             RolloutRun(
                 t=np.array(sample_times[: reached[case]], dtype=float),
-                qpos=kept[:, layout.qpos],
-                qvel=kept[:, layout.qvel],
+                qpos=kept[:, :nq],
+                qvel=kept[:, nq:],
                 status=status,
                 message=message,
                 cost=cost,
