@@ -21,6 +21,10 @@ from ._derivation import derive_model as derive_model
 from ._derivation import vehicle_parameter_vector as vehicle_parameter_vector
 from ._kane import KaneEquations as KaneEquations
 from ._kane import form_kane_equations as form_kane_equations
+from ._lateral_modes import LateralMode as LateralMode
+from ._lateral_modes import ModalAnalysis as ModalAnalysis
+from ._lateral_modes import lateral_modes as lateral_modes
+from ._lateral_modes import vehicle_modal_analysis as vehicle_modal_analysis
 from ._linear_stability import CriticalSpeed as CriticalSpeed
 from ._linear_stability import critical_speed as critical_speed
 from ._loading_sweep import GeneralizedHopf as GeneralizedHopf
