@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import math
 import signal
 import sys
 import threading
@@ -15,10 +14,11 @@ import traceback
 from collections.abc import Sequence
 
 from ._bundled import bundled_vehicles
-from ._cli_arguments import disturbed_state, finite_number, output_file, output_folder
+from ._cli_arguments import disturbed_state, finite_number, output_file, output_folder, speed_range_option
 from ._cli_batch import EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, EXIT_INVALID_INPUT, EXIT_OK, add_batch_parsers
 from ._cli_cycles import add_cycles_parser
 from ._cli_export import add_export_parser
+from ._cli_lateral import add_lateral_parser
 from ._json_output import json_text, write_atomic
 from ._loads_report import loads_document, loads_table
 from ._problems import InputFileError, InvalidInputError
@@ -121,25 +121,6 @@ def _derive(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _speed_range(text: str) -> tuple[float, float]:
-    """LOW:HIGH [m/s]: finite, 0 < LOW < HIGH, and no wider than the stability grid samples
-    (:func:`combistab.derive._linear_stability.check_speed_range`); else InvalidInputError."""
-    from combistab.derive._linear_stability import check_speed_range
-
-    try:
-        low, high = (float(x) for x in text.split(":"))
-    except ValueError:
-        raise InvalidInputError(f"--speed-range {text}: expected LOW:HIGH in m/s, e.g. 1:60") from None
-    if not (math.isfinite(low) and math.isfinite(high)):
-        raise InvalidInputError(f"--speed-range {text}: LOW and HIGH must be finite numbers")
-    if not 0 < low < high:
-        raise InvalidInputError(f"--speed-range {text}: need 0 < LOW < HIGH")
-    try:
-        return check_speed_range((low, high))
-    except ValueError as error:
-        raise InvalidInputError(f"--speed-range {text}: {error}") from None
-
-
 def _prediction_lines(prediction) -> list[str]:
     c = prediction.critical
     low, high = c.speed_range_mps
@@ -188,7 +169,7 @@ def _predict(args: argparse.Namespace) -> int:
     from combistab.derive import predict
     from combistab.derive._loading_sweep import LoadingSweep, parse_sweep
 
-    speed_range = _speed_range(args.speed_range)
+    speed_range = speed_range_option(args.speed_range)
     if args.sweep is None:
         from combistab.engines import prediction_validity, prediction_validity_lines
 
@@ -595,6 +576,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_cycles_parser(commands)
     add_export_parser(commands, DISTURBANCE_HELP)
+    add_lateral_parser(commands)
     add_batch_parsers(commands)
 
     vehicles = commands.add_parser("vehicles", help="list the bundled vehicle files and their paths")

@@ -139,3 +139,22 @@ def disturbed_state(texts: Sequence[str] | None, states: Sequence[str]):
     for name, value in state_values("--disturbance", texts or [default], states).items():
         initial[list(states).index(name)] = value
     return initial
+
+
+def speed_range_option(text: str) -> tuple[float, float]:
+    """LOW:HIGH [m/s]: finite, 0 < LOW < HIGH, and no wider than the stability grid samples
+    (:func:`combistab.derive._linear_stability.check_speed_range`); else InvalidInputError."""
+    from combistab.derive._linear_stability import check_speed_range
+
+    try:
+        low, high = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise InvalidInputError(f"--speed-range {text}: expected LOW:HIGH in m/s, e.g. 1:60") from None
+    if not (math.isfinite(low) and math.isfinite(high)):
+        raise InvalidInputError(f"--speed-range {text}: LOW and HIGH must be finite numbers")
+    if not 0 < low < high:
+        raise InvalidInputError(f"--speed-range {text}: need 0 < LOW < HIGH")
+    try:
+        return check_speed_range((low, high))
+    except ValueError as error:
+        raise InvalidInputError(f"--speed-range {text}: {error}") from None

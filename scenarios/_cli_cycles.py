@@ -16,6 +16,8 @@ import sys
 
 import numpy as np
 
+from ._cli_arguments import speed_range_option
+from ._cli_batch import EXIT_INTERNAL_ERROR, EXIT_OK
 from ._json_output import json_text
 from ._vehicle_file import load_vehicle
 
@@ -70,9 +72,7 @@ def run_cycles(args: argparse.Namespace) -> int:
     from combistab.engines._auto import AutoNotInstalledError, find_auto
     from combistab.engines._shooting import ShootingError
 
-    from ._cli import EXIT_INTERNAL_ERROR, EXIT_OK, _speed_range
-
-    speed_range = _speed_range(args.speed_range)
+    speed_range = speed_range_option(args.speed_range)
     vehicle = load_vehicle(args.file)
     if len(vehicle.units) < 2:  # a rigid vehicle: lateral/yaw modes only, no cycle to continue
         from ._problems import InvalidInputError
