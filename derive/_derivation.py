@@ -199,6 +199,32 @@ def _generate(model: MultibodyModel, order: int, route: str, digest: str, folder
     return stats
 
 
+def _complete(folder: Path) -> bool:
+    """Whether a derivation folder holds every file of :data:`FILES`."""
+    return all((folder / name).exists() for name in FILES)
+
+
+def _install(staging: Path, folder: Path) -> None:
+    """Move a finished ``staging`` folder to ``folder``, atomically (a folder is either complete or
+    absent), never removing a complete one: another process may be loading it. The digest names
+    the content, so a complete folder already there (installed meanwhile by a parallel worker, or
+    kept by ``use_cache=False``) is as good as ours, and ours is discarded. An incomplete one (a
+    crash of an old version) is renamed aside first, then removed."""
+    for _ in range(3):
+        if _complete(folder):
+            return
+        if folder.exists():
+            aside = Path(tempfile.mkdtemp(prefix=".incomplete-", dir=folder.parent))
+            os.replace(folder, aside / "folder")
+            shutil.rmtree(aside, ignore_errors=True)
+        try:
+            staging.rename(folder)
+            return
+        except OSError:  # installed (or left incomplete) by another process since the check
+            continue
+    raise RuntimeError(f"could not install the derivation {folder} (it keeps changing under us)")
+
+
 def derive_model(
     model: MultibodyModel,
     *,
@@ -222,15 +248,13 @@ def derive_model(
     )
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     folder = cache / f"{digest[:20]}-order{order}"
-    hit = use_cache and all((folder / name).exists() for name in FILES)
+    hit = use_cache and _complete(folder)
     if not hit:
         cache.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=cache))
         try:
             _generate(model, order, kane_route, digest, staging)
-            if folder.exists():
-                shutil.rmtree(folder)
-            staging.rename(folder)  # atomic: a folder is either complete or absent
+            _install(staging, folder)
         finally:
             if staging.exists():
                 shutil.rmtree(staging)
