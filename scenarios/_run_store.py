@@ -111,6 +111,8 @@ def prepare_folder(out_dir: Path, *, scenario_source: Path, vehicle_path: Path, 
     # The index describes a finished batch: from now until this one ends, the folder may hold
     # runs of two versions of the inputs, and `combistab report` must refuse it.
     (out_dir / "batch.json").unlink(missing_ok=True)
+    # Likewise the verdicts: they are those of the previous batch until this one writes its own.
+    (out_dir / "verdicts.json").unlink(missing_ok=True)
     for source, copy in ((scenario_source, "scenario.toml"), (vehicle_path, "vehicle.toml")):
         target = out_dir / copy
         if target.exists() and target.samefile(source):  # run from the batch folder's own copy

@@ -845,12 +845,14 @@ def test_report_refuses_a_folder_whose_resume_was_interrupted(stored_batch, tmp_
 
     scenario, out = stored_batch
     loaded = load_scenario(scenario)
-    assert (out / "batch.json").exists()
+    assert (out / "batch.json").exists() and (out / "verdicts.json").exists()
     # What `combistab run` does first, before its first run (here: interrupted right after).
     prepare_folder(out, scenario_source=loaded.source, vehicle_path=loaded.vehicle_path, name=loaded.name)
     report = subprocess.run([*COMBISTAB, "report", str(out), "--no-recording"], capture_output=True, text=True)
     assert report.returncode == 2
     assert "the batch did not finish (no batch.json)" in report.stderr
+    # Nor do the previous batch's verdicts stay beside the new runs (a CI display reads them).
+    assert not (out / "verdicts.json").exists()
 
 
 def test_report_refuses_a_run_that_is_not_the_one_its_index_lists(stored_batch):
