@@ -31,6 +31,7 @@ from typing import Any
 from ._fig5 import FIG5_BUDGET_S
 from ._onset_study import ONSET_BUDGET_S, ONSET_DURATION_RANGE_S
 from ._problems import InputFileError, InvalidInputError, Problem
+from ._sweep_labels import SweepLabel
 from ._table_reader import TableReader, read_toml_file
 
 STUDIES = ("predict", "simulate", "onset", "fig5", "cycles", "generalized_hopf")
@@ -43,6 +44,10 @@ def engine_names() -> tuple[str, ...]:
 
     return tuple(sorted(ENGINES))
 
+
+PREDICT_SPEED_RANGE_MPS = (1.0, 60.0)
+"""Where V_c is looked for [m/s] unless ``[predict] speed_range_mps`` says otherwise (also the
+range of the V_c that ``[simulate] speeds_relative_to_critical_mps`` are relative to)."""
 
 STATE_PREFIXES = ("phi_", "dphi_")
 STATE_NAMES_FIXED = ("v", "r")
@@ -125,6 +130,20 @@ class Scenario:
     outputs: dict[str, bool] = field(default_factory=dict)
     vary_label: str | None = None
     vary_offset: float = 0.0
+    vary_scale: float = 1.0
+    vary_unit: str | None = None
+
+    @property
+    def sweep(self) -> SweepLabel:
+        """How reports show this scenario's loadings (the [vary] label, offset, scale, unit)."""
+        return SweepLabel(
+            self.vary_key,
+            self.vary_label,
+            self.vary_offset,
+            self.vary_scale,
+            self.vary_unit,
+            self.vary_values,
+        )
 
     def runs(self) -> list[RunSpec]:
         """Every run of the batch, in a fixed order (study, loading, engine, speed, disturbance)."""
@@ -149,22 +168,32 @@ class Scenario:
                 add("predict", {"loading": loading, **study}, load_label)
             study = self.studies.get("simulate")
             if study is not None:
+                # A speed relative to V_c is resolved when the run executes (V_c of its loading at
+                # order 3, in the [predict] speed range): "V=Vc-2" in the run identifier.
+                speeds = [(f"V={_label_number(v)}", {"speed_mps": v}) for v in study["speeds_mps"]]
+                critical_range = list((self.studies.get("predict") or {}).get("speed_range_mps") or [])
+                speeds += [
+                    (
+                        f"V=Vc{format(offset, '+.10g')}",
+                        {
+                            "speed_relative_to_critical_mps": offset,
+                            "critical_speed_range_mps": critical_range or list(PREDICT_SPEED_RANGE_MPS),
+                        },
+                    )
+                    for offset in study["speeds_relative_to_critical_mps"]
+                ]
                 for engine in study["engines"]:
-                    for speed in study["speeds_mps"]:
+                    for speed_label, speed in speeds:
                         for k, disturbance in enumerate(study["disturbances"]):
                             parameters = {
                                 "loading": loading,
                                 "engine": engine,
-                                "speed_mps": speed,
+                                **speed,
                                 "disturbance": disturbance,
                                 "duration_s": study["duration_s"],
                                 "budget_s": study["budget_s"],
                             }
-                            add(
-                                "simulate",
-                                parameters,
-                                [*load_label, engine, f"V={_label_number(speed)}", f"d{k}"],
-                            )
+                            add("simulate", parameters, [*load_label, engine, speed_label, f"d{k}"])
             study = self.studies.get("onset")
             if study is not None:
                 for engine in study["engines"]:
@@ -350,10 +379,22 @@ def _read_study(name: str, reader: TableReader) -> tuple[dict[str, Any], bool]:
         speed_range = _number_list(reader, "speed_range_mps", above=0.0)
         if speed_range is not None and (len(speed_range) != 2 or not speed_range[0] < speed_range[1]):
             reader.report("speed_range_mps", speed_range, "must be [low, high] with low < high")
-        study["speed_range_mps"] = speed_range or [1.0, 60.0]
+        study["speed_range_mps"] = speed_range or list(PREDICT_SPEED_RANGE_MPS)
     elif name == "simulate":
         study["engines"] = _engines(reader)
-        study["speeds_mps"] = _list_or_range(reader, "speeds_mps", "speed_range", above=0.0)
+        # Fixed speeds, speeds relative to each loading's V_c, or both (each list runs).
+        relative = _number_list(reader, "speeds_relative_to_critical_mps")
+        study["speeds_relative_to_critical_mps"] = relative or []
+        study["speeds_mps"] = (
+            _list_or_range(reader, "speeds_mps", "speed_range", above=0.0, required=False) or []
+        )
+        if not any(reader.has(k) for k in ("speeds_mps", "speed_range", "speeds_relative_to_critical_mps")):
+            reader.report(
+                "speeds_mps",
+                "(missing)",
+                "required: speeds_mps = [...], speed_range = { start, stop, count }, or "
+                "speeds_relative_to_critical_mps = [...] (V - V_c of each loading; combines with either)",
+            )
         study["disturbances"] = _disturbances(reader)
         # The default kick is the first rate state the vehicle has (r on a single unit): resolved
         # in _check_vehicle, where the vehicle is known.
@@ -426,13 +467,21 @@ def load_scenario(path: str | Path) -> Scenario:
         if not vehicle_path.is_file():
             top.report("vehicle", vehicle_text, f"no such file (looked for {vehicle_path})")
             vehicle_path = None
-    vary_key, vary_values, vary_label, vary_offset = None, (), None, 0.0
+    vary_key, vary_values, vary_label, vary_offset, vary_scale, vary_unit = None, (), None, 0.0, 1.0, None
     vary = top.table("vary", optional=True)
     if vary is not None:
         vary_key = vary.string("key")
         values = _list_or_range(vary, "values", "range")
         vary_label = vary.string("label", optional=True)
         vary_offset = vary.number("offset", optional=True) or 0.0
+        # Display only (tables, plots, entity paths): shown value = (value + offset) * scale, unit.
+        vary_scale = vary.number("scale", optional=True)
+        if vary_scale == 0:
+            vary.report(
+                "scale", vary.raw("scale"), "must be nonzero (shown value = (value + offset) * scale)"
+            )
+        vary_scale = vary_scale or 1.0
+        vary_unit = vary.string("unit", optional=True, allow_empty=True)
         vary.finish()
         vary_values = tuple(values or ())
     studies, partial = {}, {}
@@ -492,6 +541,8 @@ def load_scenario(path: str | Path) -> Scenario:
         outputs,
         vary_label,
         vary_offset,
+        vary_scale,
+        vary_unit,
     )
     if not problems:
         ids = [r.run_id for r in scenario.runs()]
