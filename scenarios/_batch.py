@@ -15,7 +15,9 @@ The folder layout and how stored runs are verified: :mod:`._run_store`.
 4. Parallelism: local worker processes (:mod:`._local_pool`, ``jobs``, default the number of
    cores; ``jobs=1`` runs in this process), or a Dask ``distributed`` scheduler at
    ``scheduler`` (:mod:`._dask_backend`). A run's result does not depend on where it ran.
-5. Ctrl-C: the runs that finished are stored, the interrupted ones are not, and
+5. When every run is stored, ``batch.json`` (the index) and ``verdicts.json`` (the batch's
+   cross-checks, :mod:`._batch_verdicts`) are written.
+6. Ctrl-C: the runs that finished are stored, the interrupted ones are not, and
    ``KeyboardInterrupt`` goes on up (the CLI exits 130); running the batch again resumes.
 """
 
@@ -30,12 +32,14 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
+from ._batch_verdicts import folder_verdicts
 from ._dask_backend import WORKER_WAIT_S, connect, run_on_dask
 from ._json_output import json_text, write_text_atomic
 from ._local_pool import run_in_pool
 from ._run_execution import RunOutcome, execute_run
 from ._run_store import check_out_folder, prepare_folder, read_stored_run, write_outcome
 from ._scenario import RunSpec, Scenario
+from ._verdicts import write_verdicts
 
 RERUN_STATUSES = ("failed", "timeout")
 """Stored statuses a resumed batch runs again (point 3 of the module docstring)."""
@@ -182,12 +186,14 @@ def run_batch(
     document = {
         "scenario": scenario.name,
         "description": scenario.description,
-        # How reports show the varied key: label (value + offset), e.g. d1 [m] = cm_x_m + 7.7.
-        "vary": {"key": scenario.vary_key, "label": scenario.vary_label, "offset": scenario.vary_offset},
+        # How reports show the varied key (scenarios._sweep_labels): "d1 = 0.50 m" for cm_x_m + 7.7.
+        "vary": scenario.sweep.document(),
         "runs": index,
         "statuses": statuses,
         "skipped": summary.skipped,
         "wall_seconds": summary.wall_seconds,
     }
     write_text_atomic(out_dir / "batch.json", json_text(document))
+    # The cross-checks, as the CLI's report writes them: a batch run from Python has them too.
+    write_verdicts(out_dir, folder_verdicts(out_dir), name=scenario.name)
     return summary

@@ -122,10 +122,38 @@ def _predict(spec, vehicle) -> tuple[str, dict, dict]:
     return "completed", {"predictions": documents}, arrays
 
 
+def _relative_speed(vehicle, p: dict[str, Any]) -> dict[str, float]:
+    """A run at V_c + offset: ``speed_mps``, ``critical_speed_mps`` (order 3, in the run's range)
+    and the offset; raises NotApplicable when the loading has no V_c there or V would be <= 0."""
+    from combistab.derive import predict
+
+    offset = p["speed_relative_to_critical_mps"]
+    low, high = p["critical_speed_range_mps"]
+    critical = predict(vehicle, order=3, speed_range_mps=(low, high)).critical
+    at = f"V_c {'-' if offset < 0 else '+'} {abs(offset):g} m/s"
+    if critical.speed_mps is None:
+        where = "unstable already at" if critical.unstable_at_lowest_speed else "stable throughout"
+        raise NotApplicable(
+            f"no V_c to run at {at}: {where} {low:g} to {high:g} m/s "
+            "(widen [predict] speed_range_mps, or give speeds_mps)"
+        )
+    if not critical.speed_mps + offset > 0:
+        raise NotApplicable(f"{at} = {critical.speed_mps + offset:.4g} m/s is not a forward speed")
+    return {
+        "speed_mps": critical.speed_mps + offset,
+        "critical_speed_mps": critical.speed_mps,
+        "speed_relative_to_critical_mps": offset,
+    }
+
+
 def _simulate(spec, vehicle) -> tuple[str, dict, dict]:
     from combistab.engines import make_engine
 
-    p = spec["parameters"]
+    p = dict(spec["parameters"])
+    relative = {}
+    if "speed_mps" not in p:
+        relative = _relative_speed(vehicle, p)
+        p["speed_mps"] = relative["speed_mps"]
     engine = make_engine(p["engine"], vehicle)
     initial = np.zeros(len(engine.state_names))
     for state, value in p["disturbance"].items():
@@ -135,13 +163,17 @@ def _simulate(spec, vehicle) -> tuple[str, dict, dict]:
             )
         initial[engine.state_names.index(state)] = value
     result = engine.run(p["speed_mps"], initial, p["duration_s"], budget_s=p["budget_s"])
-    document = result.summary() | {
-        "tyres": engine.vehicle_tyres(),
-        "max_abs": {
-            name: float(np.max(np.abs(result.state(name)))) if len(result.t) else None
-            for name in result.states
-        },
-    }
+    document = (
+        result.summary()
+        | relative
+        | {
+            "tyres": engine.vehicle_tyres(),
+            "max_abs": {
+                name: float(np.max(np.abs(result.state(name)))) if len(result.t) else None
+                for name in result.states
+            },
+        }
+    )
     arrays = {
         "t": result.t,
         "x": result.x,
@@ -210,7 +242,7 @@ def _fig5(spec, vehicle) -> tuple[str, dict, dict]:
     for label, run in engine.runs.items():
         arrays[f"case_{label}_t"] = run.t
         arrays[f"case_{label}_x"] = run.x
-    document = study.document()
+    document = study.document() | {"cycle_shape": _cycle_shape(vehicle, study.speed_mps)}
     # timeout (rerun on resume: the budget is the machine's) and inconclusive (kept: the same runs
     # would end the same way) keep the bracket reached; only a converged threshold is completed.
     if engine.status != "completed":
@@ -219,6 +251,22 @@ def _fig5(spec, vehicle) -> tuple[str, dict, dict]:
         )
         document["reason"] = engine.message + (f"; {advice}" if advice else "")
     return engine.status, document, arrays
+
+
+def _cycle_shape(vehicle, speed: float) -> dict[str, float] | None:
+    """Each articulation's amplitude over phi_1's in the order-3 unstable cycle at ``speed``
+    (the critical mode's shape), or None where none is predicted: the Fig. 5 verdict scales its
+    tolerance by the largest articulation's amplitude, which on a long chain is not phi_1's."""
+    from combistab.derive import predict
+
+    prediction = predict(vehicle, order=3)
+    if prediction.normal_form is None:
+        return None
+    branches = prediction.amplitudes(speed)
+    names = [u.name for u in vehicle.units[1:]]
+    if not branches or not branches[0][names[0]]:
+        return None
+    return {name: branches[0][name] / branches[0][names[0]] for name in names}
 
 
 def _cycles(spec, vehicle) -> tuple[str, dict, dict]:

@@ -393,3 +393,16 @@ def test_generalized_hopf_study_matches_auto(write_toml, tmp_path):
     # AUTO's Hopf speed, applied to d and V (d = -5.86 m: 6e-6 m; V = 25.8 m/s: 2.6e-5 m/s).
     assert abs(auto["loading"] - predicted["loading"]) < 1e-6 * abs(predicted["loading"])
     assert abs(auto["speed_mps"] - predicted["speed_mps"]) < 1e-6 * predicted["speed_mps"]
+
+
+def test_run_batch_writes_the_verdicts_as_the_cli_does(serial_batch):
+    """The Python API gives the same verdicts.json as `combistab run` (before, only the CLI's
+    report step wrote it)."""
+    from combistab.scenarios import folder_verdicts
+
+    _, out, _ = serial_batch
+    document = json.loads((out / "verdicts.json").read_text())
+    assert document["scenario"] == "small"
+    assert document["verdicts"] == [v.document() for v in folder_verdicts(out)]
+    # native vs truncated at 2 loadings x 2 speeds x 2 disturbances: one agreement verdict each.
+    assert sum(r["kind"] == "engine_agreement" for r in document["verdicts"]) == 8
