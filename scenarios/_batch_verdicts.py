@@ -10,8 +10,9 @@ One verdict per cross-check the batch's studies allow, per loading:
 - ``fold``: the order-5 fold speed vs AUTO-07p's first fold along that branch (finding);
 - ``fig5_threshold``: each engine's Fig. 5 threshold vs the shooting cycle (gated);
 - ``engine_agreement``: per simulated case (loading, speed, disturbance), every engine's history
-  of phi_1 vs native's (else the first full engine's): gated for the full engines, a finding for
-  the truncated ones.
+  of the articulations vs native's (else the first full engine's): gated for the full engines,
+  within a bound per engine pair from each integrator's error model
+  (:func:`._verdicts.engine_tolerance`), a finding for the truncated ones.
 
 A gated study whose run ended without its answer (failed, timed out, inconclusive) is a failed
 verdict saying so; a run that does not apply (e.g. an onset on a stable loading) gives none.
@@ -30,15 +31,15 @@ import numpy as np
 from combistab.engines import Validity
 
 from ._run_store import damaged_runs, read_stored_run
+from ._sweep_labels import SweepLabel, loading_text, speed_text
 from ._verdicts import (
     AUTO_RELATIVE_TOLERANCE,
     AUTO_WHY,
-    ENGINE_RELATIVE_TOLERANCE_PER_MINUTE,
-    ENGINE_WHY,
     FIG5_WHY,
     THEORY_RELATIVE_TOLERANCE,
     THEORY_WHY,
     Verdict,
+    engine_tolerance,
     onset_verdict,
     relative,
 )
@@ -83,15 +84,10 @@ class _Batch:
         return None
 
     def where(self, record: dict, *parts: str) -> dict:
-        """``record``'s ``case`` (its loading, by the ``[vary]`` label when given, then ``parts``)
-        and ``loading``, as :class:`Verdict` fields."""
+        """``record``'s ``case`` (its loading in words by the ``[vary]`` label, "d1 = 1.104 m",
+        then ``parts``) and ``loading``, as :class:`Verdict` fields."""
         loading = record["parameters"].get("loading") or {}
-        words = []
-        for key, value in loading.items():
-            if self.vary.get("label") and key == self.vary.get("key"):
-                words.append(f"{self.vary['label']} = {value + (self.vary.get('offset') or 0.0):g}")
-            else:
-                words.append(f"{key} = {value:g}")
+        words = [loading_text(loading, SweepLabel.from_document(self.vary))] if loading else []
         return {"case": ", ".join(words + [p for p in parts if p]), "loading": loading}
 
     def verdict(self, record: dict, *parts: str, **fields) -> Callable[..., Verdict]:
@@ -368,13 +364,19 @@ def _fig5_verdicts(batch: _Batch) -> list[Verdict]:
             verdicts.append(make(passed=None, note=f"skipped: no shooting cycle ({d.get('shooting_error')})"))
             continue
         width = (e["grows_rad"] - e["decays_rad"]) / shooting
-        tolerance = width + shooting**2  # FIG5_WHY
+        # FIG5_WHY: a is the largest articulation's amplitude (the nonlinearity's size; on a long
+        # chain the critical mode lives in the rear angles), phi_1's times the mode's shape ratio.
+        shape = d.get("cycle_shape") or {}
+        largest = shooting * max([1.0, *(abs(r) for r in shape.values())])
+        tolerance = width + largest**2
         difference = relative(e["threshold_rad"], shooting)
         inside = "inside" if e["decays_rad"] <= shooting <= e["grows_rad"] else "outside"
         note = (
             f"bracket [{e['decays_rad']:.6f}, {e['grows_rad']:.6f}] rad ({width:.1e} relative); "
             f"the shooting cycle {inside} it"
         )
+        if largest > shooting:
+            note += f"; largest articulation's amplitude {largest:.3g} rad (a in the tolerance)"
         verdicts.append(
             make(
                 reference=shooting,
@@ -400,15 +402,37 @@ def _history(record: dict, arrays: dict) -> tuple[np.ndarray, np.ndarray, str]:
     return np.asarray(t), np.asarray(x)[:, [states.index(n) for n in names]], label
 
 
+def _oscillation_frequency(t: np.ndarray, y: np.ndarray) -> float:
+    """The rate [rad/s] of the motion in the column of ``y`` (n_t, k) that swings most: the larger
+    of its mean frequency (pi per half period between its first and last zero crossing about its
+    mean: the phase an integrator's error accumulates over, however the amplitude grows) and its
+    RMS rate sqrt(mean(y'^2) / mean(y^2)) (a for a decay exp(-a t), which does not cross); 0 for a
+    motion that does not move."""
+    if len(t) < 3:
+        return 0.0
+    column = y[:, int(np.argmax(np.max(np.abs(y), axis=0)))]
+    power = float(np.mean(column**2))
+    if power == 0.0:
+        return 0.0
+    rms = math.sqrt(float(np.mean(np.gradient(column, t) ** 2)) / power)
+    signs = np.sign(column - np.mean(column))
+    crossings = np.flatnonzero(signs[1:] * signs[:-1] < 0)
+    if len(crossings) < 2:
+        return rms
+    return max(rms, math.pi * (len(crossings) - 1) / float(t[crossings[-1]] - t[crossings[0]]))
+
+
 def _engine_verdicts(batch: _Batch) -> list[Verdict]:
     """Every engine's history of each simulated case vs native's (else the first full engine's)."""
     groups: dict[str, list[dict]] = {}
     for record in batch.of("simulate"):
-        p = record["parameters"]
-        case = [_loading(record), p.get("speed_mps"), p.get("disturbance"), p.get("duration_s")]
+        # One case: the same parameters but the engine's (a speed given as V_c + offset included).
+        case = {k: v for k, v in record["parameters"].items() if k not in ("engine", "budget_s")}
         groups.setdefault(json.dumps(case, sort_keys=True), []).append(record)
     verdicts = []
     for records in groups.values():
+        if all(r["status"] == "not_applicable" for r in records):  # no V_c to run at: no case
+            continue
         full = [r for r in records if not r["parameters"]["engine"].startswith("truncated")]
         native = [r for r in full if r["parameters"]["engine"] == "native"]
         reference = (native or full or [None])[0]
@@ -424,7 +448,7 @@ def _engine_verdicts(batch: _Batch) -> list[Verdict]:
             truncated = engine.startswith("truncated")
             make = batch.verdict(
                 record,
-                f"V = {p.get('speed_mps'):g} m/s",
+                speed_text(reference),
                 disturbance,
                 engine,
                 check=f"{engine} vs {ref_engine}: simulated {name}",
@@ -457,9 +481,12 @@ def _engine_verdicts(batch: _Batch) -> list[Verdict]:
             if truncated:
                 tolerance, why = THEORY_RELATIVE_TOLERANCE, THEORY_WHY
             else:
-                tolerance, why = ENGINE_RELATIVE_TOLERANCE_PER_MINUTE * max(1.0, span / 60.0), ENGINE_WHY
+                omega = _oscillation_frequency(grid, theirs)
+                tolerance, why = engine_tolerance(engine, ref_engine, omega, span)
             passed = difference <= tolerance
             note = f"over {span:g} s (measured, reference: the peaks of |{name}|)"
+            if not truncated:
+                note += f"; oscillation at {omega:.3g} rad/s"
             if record["status"] != reference["status"]:
                 passed = False
                 note += f"; {engine} {_reason(record)}, {ref_engine} {_reason(reference)}"

@@ -54,19 +54,75 @@ ONSET_WHY = (
 )
 
 FIG5_WHY = (
-    "the bisection bracket's relative width plus a^2 (a = the cycle's amplitude in rad): the start ray "
-    "is the linear eigenvector, not the cycle's own shape, which departs from it by O(a^2) relative "
-    "(measured +8.0e-4 at a = 0.16 rad on the tractor-semitrailer)"
+    "the bisection bracket's relative width plus a^2 (a = the cycle's largest articulation amplitude "
+    "in rad): the start ray is the linear eigenvector, not the cycle's own shape, which departs from "
+    "it by O(a^2) relative (measured +8.0e-4 at a = 0.16 rad on the tractor-semitrailer)"
 )
 
-ENGINE_RELATIVE_TOLERANCE_PER_MINUTE = 1e-3
-"""Bound on max_t |phi_1 - phi_1 (native)| / max_t |phi_1 (native)| per 60 s simulated, for the
-full engines (exudyn, mujoco)."""
-ENGINE_WHY = (
-    "1e-3 per 60 s simulated: Exudyn's generalized-alpha (h = 5 ms) drifts in phase by about "
-    "(omega h)^2 / 12 per radian, 5.9e-4 of the amplitude after 60 s at omega = 1.68 rad/s (measured "
-    "3.6e-4 at 24 m/s; MuJoCo's RK4 5.5e-8); the drift grows with the run's length, so does the bound"
-)
+ENGINE_STEP_S = {"exudyn": 5e-3, "mujoco": 1e-2}
+"""The full engines' default steps h [s] (``step_s`` of engines/_exudyn.py and _mujoco.py; a test
+checks they still match): a batch runs the engines at their defaults."""
+
+ENGINE_ERROR_SAFETY = 3.0
+"""The bound is this many times the error model. The model is the leading term for a linear
+oscillation: measured 0.2 to 1.0 of it on runs inside the model's range, up to 1.6 (Exudyn) and
+3 (MuJoCo, under the floor) on runs that grow past it, where the motion is no longer one linear
+mode (A-triple, d3 = 0.5 and 1.25 m at V_c + 1.5 m/s); see :func:`engine_tolerance`."""
+
+ENGINE_ERROR_FLOOR = 1e-6
+"""Added to every engine pair's bound: native's own global error (DOP853 at rtol 1e-10 over some
+1e4 steps, at most ~1e-6 of the amplitude), which no engine can agree to better than."""
+
+
+def phase_error_per_radian(engine: str, omega_rad_s: float) -> float:
+    """The leading-order phase error [rad per rad of phase] of ``engine``'s integrator on an
+    oscillation at ``omega_rad_s`` (0 for native, whose error is in :data:`ENGINE_ERROR_FLOOR`).
+
+    Each engine's integrator has its own error model, so each pair has its own bound (one bound
+    set from the tractor-semitrailer's oscillation was too tight for Exudyn on long chains, whose
+    critical mode is faster, and some 500 times too loose for MuJoCo):
+
+    - exudyn: generalized-alpha at constant h is second order; its error is a phase error
+      (omega h)^2 / 12 per radian (engines/_exudyn.py, point 5);
+    - mujoco: classical RK4 at constant h, phase error (omega h)^4 / 120 per radian (the z^5 / 120
+      term of its amplification factor at z = i omega h; its amplitude error is higher order).
+    """
+    h = ENGINE_STEP_S.get(engine)
+    if engine == "exudyn":
+        return (omega_rad_s * h) ** 2 / 12
+    if engine == "mujoco":
+        return (omega_rad_s * h) ** 4 / 120
+    return 0.0
+
+
+def engine_tolerance(engine: str, reference: str, omega_rad_s: float, span_s: float) -> tuple[float, str]:
+    """Bound on max_t |y - y_ref| / max_t |y_ref| of ``engine`` vs ``reference`` over ``span_s`` [s]
+    of an oscillation at ``omega_rad_s``, and why: a phase error e (rad per rad) shifts a sinusoid
+    by e omega T after time T, which moves it by at most that share of its amplitude.
+
+    ``omega_rad_s``: the reference run's mean frequency, or its RMS rate where larger (a decay).
+    Measured over 60 s (difference / model): exudyn vs native 3.6e-4 on the tractor-semitrailer at
+    24 m/s (0.6); on the A-triple at V_c -+ 1 and 1.5 m/s of its four loadings (omega 2.0 to
+    3.0 rad/s) 1.9e-4 to 3.3e-3 (0.1 to 1.6, the most on runs growing past the model's range);
+    mujoco vs native 5.5e-8 (0.8) and 3.7e-8 to 9.3e-7 (0.1 to 3: under the floor). The model's
+    coefficient 1/12 is the trapezoidal rule's; Exudyn's generalized-alpha at rho_inf = 0.8 has
+    0.088 (its amplification matrix on x'' = -omega^2 x), within the safety factor.
+    """
+    phase = phase_error_per_radian(engine, omega_rad_s) + phase_error_per_radian(reference, omega_rad_s)
+    tolerance = float(ENGINE_ERROR_SAFETY * phase * omega_rad_s * span_s + ENGINE_ERROR_FLOOR)
+    models = {
+        "exudyn": "generalized-alpha's phase error (omega h)^2/12 per radian, h = 5 ms",
+        "mujoco": "RK4's phase error (omega h)^4/120 per radian, h = 10 ms",
+    }
+    parts = [models[e] for e in (engine, reference) if e in models] or ["no integrator error model"]
+    why = (
+        f"{engine} vs {reference}: {ENGINE_ERROR_SAFETY:g} x (" + " + ".join(parts) + ") x the phase "
+        f"omega T the run covers (omega its mean frequency, or RMS rate if larger; T its length), "
+        f"+ {ENGINE_ERROR_FLOOR:.0e} "
+        "(native's own error): each integrator's known error model, so each engine pair its own bound"
+    )
+    return tolerance, why
+
 
 THEORY_RELATIVE_TOLERANCE = 0.05
 """Bound on |truncated theory / full equations - 1| that marks where the theory stops being useful."""

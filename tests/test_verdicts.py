@@ -203,7 +203,7 @@ def test_quick_has_every_kind_of_verdict_and_its_gate_passes(tmp_path, capsys):
 
 
 def test_verdict_cases_name_the_loading_by_the_vary_label(tmp_path):
-    """With [vary] label and offset, a case reads "d1 [m] = 1.104" (cm_x_m + 7.7 m), not the raw key."""
+    """With [vary] label and offset, a case reads "d1 = 1.104 m" (cm_x_m + 7.7 m), not the raw key."""
     scenario = tmp_path / "vary.toml"
     scenario.write_text(
         textwrap.dedent(
@@ -225,7 +225,7 @@ def test_verdict_cases_name_the_loading_by_the_vary_label(tmp_path):
     out = tmp_path / "out"
     assert main(["run", str(scenario), "--jobs", "1", "--out", str(out)]) == 0
     records = json.loads((out / "verdicts.json").read_text())["verdicts"]  # written without a report
-    assert [r["case"] for r in records] == ["d1 [m] = 1.104, native", "d1 [m] = 1.5, native"]
+    assert [r["case"] for r in records] == ["d1 = 1.104 m, native", "d1 = 1.50 m, native"]
     assert [r["loading"] for r in records] == [{"units[1].cm_x_m": -6.596}, {"units[1].cm_x_m": -6.2}]
 
 
@@ -306,6 +306,122 @@ def test_engine_agreement_sees_a_disagreement_in_a_rear_articulation():
     runs = dict([("native", run("native", 1.0)), ("mujoco", run("mujoco", 1.01))])
     verdicts = batch_verdicts([r for r, _ in runs.values()], lambda run_id: runs[run_id][1])
     (verdict,) = [v for v in verdicts if v.kind == "engine_agreement"]
-    # 1 % of the rear swing, 10x the 1e-3 bound of the full engines.
+    # 1 % of the rear swing, far past MuJoCo's bound (its RK4 error at 2 rad/s: ~1e-6 over 60 s).
     assert verdict.gate and verdict.passed is False
     assert verdict.difference == pytest.approx(0.01, rel=1e-6)
+
+
+def _simulated(engine: str, t, y, *, speed=24.0):
+    """A stored simulate record of one articulation angle ``y`` (rad) and its arrays."""
+    x = np.zeros((len(t), 3))
+    x[:, 0] = y
+    record = {
+        "run_id": engine,
+        "study": "simulate",
+        "status": "completed",
+        "parameters": {
+            "engine": engine,
+            "speed_mps": speed,
+            "disturbance": {"phi_1": 0.01},
+            "duration_s": float(t[-1]),
+            "loading": {},
+        },
+        "document": {"states": ["phi_1", "v", "r"]},
+    }
+    return record, {"t": t, "x": x}
+
+
+@pytest.mark.parametrize(
+    ("engine", "drift", "passed"),
+    [
+        # A long chain's faster critical mode (2.7 rad/s): Exudyn's phase error (omega h)^2 / 12
+        # per radian at h = 5 ms gives 2.5e-3 over 60 s; a 2.0e-3 drift (measured 2.1e-3 on the
+        # A-triple) is inside it (a false FAIL against the old 1e-3 per minute).
+        ("exudyn", 2.0e-3, True),
+        # MuJoCo's RK4 at h = 10 ms: (omega h)^4 / 120 per radian, 7e-7 over 60 s, so a 1e-5 drift
+        # is a real disagreement (it passed the old 1e-3 per minute).
+        ("mujoco", 1.0e-5, False),
+    ],
+)
+def test_engine_agreement_bound_follows_each_engines_error_model(engine, drift, passed):
+    from combistab.scenarios import batch_verdicts
+
+    t = np.linspace(0.0, 60.0, 6001)
+    omega = 2.7
+    reference = 0.1 * np.sin(omega * t)
+    # A phase drift growing linearly: |y - y_ref| / 0.1 reaches ``drift`` at 60 s.
+    shifted = 0.1 * np.sin(omega * t + drift * t / 60.0)
+    runs = dict([("native", _simulated("native", t, reference)), (engine, _simulated(engine, t, shifted))])
+    verdicts = batch_verdicts([r for r, _ in runs.values()], lambda run_id: runs[run_id][1])
+    (verdict,) = [v for v in verdicts if v.kind == "engine_agreement"]
+    # The largest |y - y_ref| is drift * |cos| at the sample nearest the end's crest: within 2 %.
+    assert verdict.difference == pytest.approx(drift, rel=2e-2)
+    assert verdict.passed is passed
+    assert verdict.tolerance_why.startswith(f"{engine} vs native: ")
+
+
+def test_engine_steps_of_the_error_models_are_the_engines_defaults():
+    import inspect
+
+    from combistab.engines._registry import engine_class
+    from combistab.scenarios._verdicts import ENGINE_STEP_S
+
+    for engine, step in ENGINE_STEP_S.items():
+        default = inspect.signature(engine_class(engine)).parameters["step_s"].default
+        assert default == step, engine
+
+
+def test_fig5_tolerance_uses_the_largest_articulations_amplitude():
+    """phi_1 swings 0.02 rad but the rear angle 0.1 rad: a^2 = 1e-2, not 4e-4 (a threshold 0.5 %
+    off the shooting cycle passes; with phi_1's amplitude it failed)."""
+    from combistab.scenarios import batch_verdicts
+
+    shooting = 0.02
+    threshold = shooting * (1 + 5e-3)
+    fig5 = {
+        "run_id": "fig5",
+        "study": "fig5",
+        "status": "completed",
+        "parameters": {"engine": "native", "lambda_mps": -2.0, "loading": {}},
+        "document": {
+            "speed_mps": 22.0,
+            "shooting_cycle_rad": shooting,
+            "cycle_shape": {"u1": 1.0, "u2": -2.0, "u3": 5.0},
+            "engines": [
+                {
+                    "engine": "native",
+                    "threshold_rad": threshold,
+                    "decays_rad": threshold - 1e-7,
+                    "grows_rad": threshold + 1e-7,
+                }
+            ],
+        },
+    }
+    (verdict,) = batch_verdicts([fig5], lambda run_id: {})
+    assert verdict.tolerance == pytest.approx(1e-5 + 0.1**2, rel=1e-9)  # bracket width + a^2
+    assert verdict.passed is True
+    assert "largest articulation's amplitude 0.1 rad" in verdict.note
+
+
+def test_fig5_runs_store_the_critical_modes_shape():
+    """The shape the Fig. 5 verdict scales by: on the A-triple a rear angle swings more than phi_1."""
+    from combistab.scenarios import load_vehicle
+    from combistab.scenarios._run_execution import _cycle_shape
+
+    vehicle = load_vehicle(bundled_vehicle("a_triple"))
+    shape = _cycle_shape(vehicle, 24.0)
+    assert list(shape) == [u.name for u in vehicle.units[1:]]
+    assert shape[vehicle.units[1].name] == 1.0 and max(shape.values()) > 1.0
+
+
+@pytest.mark.parametrize("module", ["_build", "_markdown", "_plots", "_batch_results"])
+def test_the_report_reads_verdicts_through_the_public_api(module):
+    """reports/ sits above scenarios/: what it needs (verdicts, labels, write_atomic) is exported
+    by combistab.scenarios; before, _build and _markdown imported scenarios._verdicts and
+    scenarios._batch_verdicts."""
+    from pathlib import Path
+
+    import combistab.reports
+
+    source = (Path(combistab.reports.__file__).parent / f"{module}.py").read_text()
+    assert not re.findall(r"combistab\.scenarios\._\w+", source)
