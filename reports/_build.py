@@ -7,8 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from combistab.scenarios._batch_verdicts import folder_verdicts
-from combistab.scenarios._verdicts import write_verdicts
+from combistab.scenarios import folder_verdicts, write_verdicts
 
 from ._batch_recording import write_batch_recording
 from ._batch_results import load_batch
@@ -25,9 +24,10 @@ def build_report(out_dir: str | Path, *, recording: bool = True, report: bool = 
     if report:
         plots = []
         for name, plot in PLOTS.items():
-            path = plot(results, results.out_dir / name)
-            if path is not None:
-                plots.append(name)
+            # A plot writes one PNG, or pages (simulations.png, simulations_2.png, ...), or none.
+            paths = plot(results, results.out_dir / name)
+            for path in [] if paths is None else paths if isinstance(paths, list) else [paths]:
+                plots.append(path.name)
                 written.append(path)
         markdown = results.out_dir / "report.md"
         markdown.write_text(report_markdown(results, plots, verdicts))

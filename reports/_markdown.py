@@ -1,7 +1,7 @@
 """``report.md`` of a batch: the verdicts first, the runs, then predicted vs continued vs simulated
 tables, and plots.
 
-The "Verdicts" section (:mod:`combistab.scenarios._verdicts`) says in its first lines how many
+The "Verdicts" section (``combistab.scenarios.Verdict``) says in its first lines how many
 cross-checks passed, which failed (gated ones: ``combistab check DIR`` exits 3; findings about the
 truncated theory: not gated), then lists every one with its tolerance, whose reasons follow the
 table once each.
@@ -19,7 +19,10 @@ import json
 import math
 
 from combistab.engines import ARTICULATION_LIMIT_RAD, Validity, branch_problems
-from combistab.scenarios._verdicts import relative, summary, verdict_cells
+from combistab.scenarios import loading_text, relative, speed_text, verdict_cells
+from combistab.scenarios import verdict_summary as summary
+
+from ._batch_results import trend
 
 
 def validity_text(validity) -> str:
@@ -97,8 +100,9 @@ def _table(header: list[str], rows: list[list[str]]) -> list[str]:
     return lines + [""]
 
 
-def _loading(run) -> str:
-    return "-" if run.loading is None else f"{run.loading[0]} = {run.loading[1]:g}"
+def _loading(run, sweep) -> str:
+    """The run's loading in words, by the sweep's label ("d1 = 0.50 m"; "-" without one)."""
+    return loading_text(run, sweep)
 
 
 def _cell(text: str) -> str:
@@ -156,6 +160,7 @@ def verdicts_markdown(verdicts) -> list[str]:
 
 def report_markdown(results, plots: list[str], verdicts=()) -> str:
     """The report's text; ``plots`` are PNG file names beside it; ``verdicts`` its cross-checks."""
+    sweep = results.sweep
     lines = [f"# {results.name}", ""]
     if results.description:
         lines += [results.description, ""]
@@ -167,7 +172,8 @@ def report_markdown(results, plots: list[str], verdicts=()) -> str:
         "Rebuild with `combistab report " + str(results.out_dir) + "` (no rerun).",
         "",
     ]
-    lines += verdicts_markdown(list(verdicts))
+    verdicts = list(verdicts)
+    lines += verdicts_markdown(verdicts)
     outside = _outside_count(results)
     if outside:
         lines += [
@@ -184,7 +190,7 @@ def report_markdown(results, plots: list[str], verdicts=()) -> str:
             for order, d in sorted(run.document["predictions"].items()):
                 rows.append(
                     [
-                        _loading(run),
+                        _loading(run, sweep),
                         order.removeprefix("order"),
                         _number(d["critical_speed_mps"])
                         if d["critical_speed_mps"] is not None
@@ -223,14 +229,14 @@ def report_markdown(results, plots: list[str], verdicts=()) -> str:
         rows = []
         for run in results.of("cycles"):
             if run.status != "completed":
-                rows.append([_loading(run), _reason(run), "-", "-", "-", "-"])
+                rows.append([_loading(run, sweep), _reason(run), "-", "-", "-", "-"])
         for run in cycles:
             d = run.document
             predicted = _predicted_critical(results, run)
             if not d.get("hopf_speeds_mps"):
                 rows.append(
                     [
-                        _loading(run),
+                        _loading(run, sweep),
                         "Hopf",
                         f"none: {d.get('branch_end') or '-'}",
                         _number(predicted),
@@ -241,7 +247,7 @@ def report_markdown(results, plots: list[str], verdicts=()) -> str:
             for speed in d.get("hopf_speeds_mps") or []:
                 rows.append(
                     [
-                        _loading(run),
+                        _loading(run, sweep),
                         "Hopf",
                         _number(speed),
                         _number(predicted),
@@ -252,12 +258,19 @@ def report_markdown(results, plots: list[str], verdicts=()) -> str:
             outside = _cycles_outside(d.get("validity"))
             if outside:
                 points = len((d.get("branch") or {}).get("speed_mps") or [])
-                rows.append([_loading(run), "cycle branch", f"{points} cycles", "-", "-", outside])
+                rows.append([_loading(run, sweep), "cycle branch", f"{points} cycles", "-", "-", outside])
             predicted_fold = _predicted_fold(results, run)
             folds = d.get("folds") or []
             if not folds and predicted_fold is not None:
                 rows.append(
-                    [_loading(run), "fold of cycles", "none on the branch", _number(predicted_fold), "-", "-"]
+                    [
+                        _loading(run, sweep),
+                        "fold of cycles",
+                        "none on the branch",
+                        _number(predicted_fold),
+                        "-",
+                        "-",
+                    ]
                 )
             # A predicted V_n is compared with AUTO's first fold along its branch from the Hopf
             # point (the one the normal form describes, as in the verdicts); the others stand alone.
@@ -265,7 +278,7 @@ def report_markdown(results, plots: list[str], verdicts=()) -> str:
                 reference = predicted_fold if k == 0 else None
                 rows.append(
                     [
-                        _loading(run),
+                        _loading(run, sweep),
                         "fold of cycles",
                         _number(fold["speed_mps"]),
                         _number(reference),
@@ -279,7 +292,7 @@ def report_markdown(results, plots: list[str], verdicts=()) -> str:
         )
         amplitude_rows = []
         for run in cycles:
-            amplitude_rows += _amplitude_rows(results, run)
+            amplitude_rows += _amplitude_rows(results, run, verdicts)
         if amplitude_rows:
             lines += [
                 "Amplitude of phi_1 [rad] at V_c + offset: the smallest cycle the normal form predicts "
@@ -302,6 +315,11 @@ def report_markdown(results, plots: list[str], verdicts=()) -> str:
     gh_runs = [r for r in results.of("generalized_hopf") if r.status == "completed"]
     if gh_runs:
         lines += ["## Generalized-Hopf point (K3 = 0): predicted vs AUTO-07p", ""]
+        unit = f" [{sweep.display_unit}]" if sweep.display_unit else ""
+
+        def shown(raw: float) -> str:
+            return f"{sweep.displayed(raw):.7f}"
+
         rows = []
         for run in gh_runs:
             d = run.document
@@ -310,26 +328,27 @@ def report_markdown(results, plots: list[str], verdicts=()) -> str:
                 near = auto is not None and point is min(
                     d["predicted"], key=lambda q: abs(q["loading"] - auto["loading"])
                 )
+                difference = (auto["loading"] - point["loading"]) * sweep.scale if near else None
                 rows.append(
                     [
-                        d["key"],
-                        f"{point['loading']:.7f}",
+                        sweep.name,
+                        shown(point["loading"]),
                         f"{point['speed_mps']:.6f}",
-                        f"{auto['loading']:.7f}" if near else "-",
+                        shown(auto["loading"]) if near else "-",
                         f"{auto['speed_mps']:.6f}" if near else "-",
-                        f"{auto['loading'] - point['loading']:+.2e}" if near else "-",
+                        f"{difference:+.2e}" if near else "-",
                     ]
                 )
             if not d["predicted"]:
-                rows.append([d["key"], "none in range", "-", "-", "-", "-"])
+                rows.append([sweep.name, "none in range", "-", "-", "-", "-"])
         lines += _table(
             [
-                "key",
-                "predicted K3 = 0 at (value of the key)",
+                "loading",
+                f"predicted K3 = 0 at{unit}",
                 "V_c there [m/s]",
-                "AUTO GH at",
+                f"AUTO GH at{unit}",
                 "AUTO V [m/s]",
-                "AUTO - predicted (key's units)",
+                f"AUTO - predicted{unit}",
             ],
             rows,
         )
@@ -341,12 +360,20 @@ def report_markdown(results, plots: list[str], verdicts=()) -> str:
             d = run.document
             if run.status != "completed":
                 rows.append(
-                    [_loading(run), run.parameters.get("engine", "-"), run.status, "-", "-", "-", run.reason]
+                    [
+                        _loading(run, sweep),
+                        run.parameters.get("engine", "-"),
+                        run.status,
+                        "-",
+                        "-",
+                        "-",
+                        run.reason,
+                    ]
                 )
                 continue
             rows.append(
                 [
-                    _loading(run),
+                    _loading(run, sweep),
                     d["engine"],
                     _number(d["onset_speed_mps"]),
                     _number(d["uncertainty_mps"], ".1e"),
@@ -366,7 +393,16 @@ def report_markdown(results, plots: list[str], verdicts=()) -> str:
             # timeout and inconclusive runs keep their bracket: shown, with the reason, no comparison.
             if not run.document.get("engines"):
                 rows.append(
-                    [_loading(run), run.parameters.get("engine", "-"), "-", _reason(run), "-", "-", "-", "-"]
+                    [
+                        _loading(run, sweep),
+                        run.parameters.get("engine", "-"),
+                        "-",
+                        _reason(run),
+                        "-",
+                        "-",
+                        "-",
+                        "-",
+                    ]
                 )
                 continue
             d = run.document
@@ -401,7 +437,7 @@ def report_markdown(results, plots: list[str], verdicts=()) -> str:
             predicted = d.get("predicted_unstable_cycle_rad") or {}
             rows.append(
                 [
-                    _loading(run),
+                    _loading(run, sweep),
                     e.get("engine", "-"),
                     _number(d.get("speed_mps"), ".4f"),
                     f"{_number(e.get('threshold_rad'))} "
@@ -431,21 +467,35 @@ def report_markdown(results, plots: list[str], verdicts=()) -> str:
     simulations = results.of("simulate")
     if simulations:
         lines += ["## Simulations", ""]
+        lines += [
+            "Outcome: what the angle that swings most (named in the next column) did after the first "
+            "tenth of the run: decays, grows or steady; sigma: the growth rate of its envelope over "
+            "the run's second half (> 0 growing); ends at: its envelope at the end [rad]. "
+            "V - V_c: from the order-3 V_c of the run's loading.",
+            "",
+        ]
         rows = []
         for run in simulations:
             p, d = run.parameters, run.document
             disturbance = ", ".join(f"{k} = {v:g}" for k, v in (p.get("disturbance") or {}).items())
-            peak = (d.get("max_abs") or {}).get("phi_1")
+            speed = d.get("speed_mps", p.get("speed_mps"))
+            critical = d.get("critical_speed_mps") or _predicted_critical(results, run)
+            offset = p.get("speed_relative_to_critical_mps")
+            if offset is None and speed is not None and critical is not None:
+                offset = speed - critical
+            shape = trend(run)
             rows.append(
                 [
-                    _loading(run),
+                    _loading(run, sweep),
                     p.get("engine", "-"),
-                    _number(p.get("speed_mps"), "g"),
+                    _number(speed, "g"),
+                    _number(offset, "+.3g"),
                     disturbance,
-                    run.status,
-                    _number(peak, ".5f"),
+                    run.status.replace("_", " "),
+                    shape.text(),
+                    "-" if shape.peak is None else f"{shape.peak:.4g} ({shape.name})",
                     validity_text(d.get("validity")),
-                    d.get("message") or run.reason,
+                    _cell(d.get("message") or run.reason),
                     f"{run.wall_seconds:.2f}",
                 ]
             )
@@ -454,9 +504,11 @@ def report_markdown(results, plots: list[str], verdicts=()) -> str:
                 "loading",
                 "engine",
                 "V [m/s]",
+                "V - V_c [m/s]",
                 "disturbance",
                 "status",
-                "max abs phi_1 [rad]",
+                "outcome",
+                "max abs angle [rad]",
                 "model's range",
                 "message",
                 "wall [s]",
@@ -466,15 +518,26 @@ def report_markdown(results, plots: list[str], verdicts=()) -> str:
     failed = [r for r in results.runs if r.status == "failed"]
     if failed:
         lines += ["## Failed runs (retried when the batch runs again)", ""]
-        lines += [f"- `{r.run_id}`: {r.reason}" for r in failed] + [""]
+        lines += [f"- {_run_words(r, sweep)}: {r.reason}" for r in failed] + [""]
     skipped = [r for r in results.runs if r.status == "not_applicable"]
     if skipped:
         lines += ["## Not applicable (kept; the study cannot apply to that loading)", ""]
-        lines += [f"- `{r.run_id}`: {r.reason}" for r in skipped] + [""]
+        lines += [f"- {_run_words(r, sweep)}: {r.reason}" for r in skipped] + [""]
     if plots:
         lines += ["## Plots", ""]
         lines += [f"![{name}]({name})" for name in plots] + [""]
     return "\n".join(lines)
+
+
+def _run_words(run, sweep) -> str:
+    """A run in words, then its identifier (its file in ``runs/``): "d1 = 2.70 m, simulate, native,
+    V = V_c - 2 m/s, run `<run_id>`"."""
+    parts = [loading_text(run, sweep) if run.loading else "", run.study, run.parameters.get("engine", "")]
+    if run.study == "simulate":
+        parts.append(speed_text(run))
+    if run.study == "fig5" and run.parameters.get("lambda_mps") is not None:
+        parts.append(f"V = V_c {run.parameters['lambda_mps']:+g} m/s")
+    return ", ".join(p for p in parts if p) + f", run `{run.run_id}`"
 
 
 def _prediction_range(validity) -> str:
@@ -511,10 +574,14 @@ def _predicted_fold(results, run):
     return _predicted(results, run, "fold_speed_mps", "order5")
 
 
-def _amplitude_rows(results, run) -> list[list[str]]:
-    """AUTO's cycles at V_c + the stored offsets (its labelled solutions) vs the order-3/5 predictions."""
+def _amplitude_rows(results, run, verdicts=()) -> list[list[str]]:
+    """AUTO's cycles at V_c + the stored offsets (its labelled solutions) vs the order-3/5 predictions.
+
+    Where the amplitude verdict of that offset says the two are not the same cycle (one on the
+    branch born at the Hopf point, the other past a fold) the cell says so instead of a difference.
+    """
     import numpy as np
-    from combistab.scenarios._run_execution import COMPARISON_OFFSETS_MPS
+    from combistab.scenarios import COMPARISON_OFFSETS_MPS
 
     critical = _predicted_critical(results, run)
     predict = next(
@@ -523,6 +590,8 @@ def _amplitude_rows(results, run) -> list[list[str]]:
     labelled = run.document.get("labelled_cycles") or []
     if critical is None or predict is None or not labelled:
         return []
+    loading, sweep = run.parameters.get("loading") or {}, results.sweep
+    amplitude_verdicts = [v for v in verdicts if v.kind == "amplitude" and v.loading == loading]
     arrays = predict.arrays()
     rows = []
     offsets = arrays.get("comparison_offsets_mps", np.array(COMPARISON_OFFSETS_MPS))
@@ -536,8 +605,19 @@ def _amplitude_rows(results, run) -> list[list[str]]:
         if not matches or predicted == [None, None]:
             continue
         auto = next(iter(matches[0]["amplitude_rad"].values()))
-        rows.append(
-            [_loading(run), f"{offset:+g}", f"{auto:.6f}"]
-            + [x for p in predicted for x in (_number(p), _relative(p, auto))]
-        )
+        cells = []
+        for o, p in zip((3, 5), predicted, strict=True):
+            verdict = next(
+                (
+                    v
+                    for v in amplitude_verdicts
+                    if v.check.startswith(f"order-{o} ") and v.case.endswith(f"V - V_c = {offset:+g} m/s")
+                ),
+                None,
+            )
+            different = (
+                verdict is not None and verdict.passed is None and "not the same cycle" in verdict.note
+            )
+            cells += [_number(p), "not the same cycle (a fold between)" if different else _relative(p, auto)]
+        rows.append([_loading(run, sweep), f"{offset:+g}", f"{auto:.6f}", *cells])
     return rows
