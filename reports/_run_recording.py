@@ -3,15 +3,17 @@
 Contents (time line ``sim_time``):
 
 - ``/signals/articulation/phi_i`` [rad], ``/signals/states/<v, r, dphi_i>`` [m/s, rad/s];
-- ``/signals/tyre_force/<wheel>`` [N], ``/signals/slip_angle/<wheel>`` [rad] and
-  ``/signals/drive_force`` [N] when the run has outputs;
-- ``/top_view/<unit>``: each unit as a box (its axles, hitches and mass centre plus 1 m,
-  2.5 m wide) with its wheels and their lateral tyre forces as arrows, moving in a road frame
-  that travels with the nominal motion (x - V t), so that a 1.4 km run stays in view; the pose
-  is integrated from the states (heading from r, position from the mass-centre velocity).
-  The viewer's 2D y axis points down, so the top view is drawn mirrored (y -> -y,
-  heading -> -heading): the vehicle's left is up on screen;
+- ``/signals/tyre_force/<unit>/<wheel>`` [N], ``/signals/slip_angle/<unit>/<wheel>`` [rad] and
+  ``/signals/drive_force`` [N] when the run has outputs (wheels as ``tractor.axle0.L``);
+- ``/top_view/<unit>``: the vehicle to scale in a frame that follows the towing unit's mass
+  centre (so that a 1.4 km run stays in view; the pose is integrated from the states, heading
+  from r, position from the mass-centre velocity): bodies ending at their hitches, drawbars,
+  hitches, mass centres, wheels and their lateral tyre forces as arrows, and the outline at the
+  largest articulation (:mod:`._vehicle_drawing`; drawn mirrored, the vehicle's left up on screen);
 - ``/run``: a text summary (vehicle, engine, speed, status, message).
+
+The viewer opens on the top view and the run's summary beside the articulation angles (their
+axis fitted to the run), the tyre forces one view per unit, and the drive force.
 
 Logged column-wise (one ``send_columns`` per entity), which takes milliseconds for 6001 rows.
 The same numbers are written beside the recording as CSV, its columns named with their units
@@ -28,43 +30,10 @@ import csv
 from pathlib import Path
 
 import numpy as np
-from combistab.scenarios._json_output import write_atomic
-from scipy.integrate import cumulative_trapezoid
+from combistab.scenarios import write_atomic
 
-UNIT_WIDTH_M = 2.5
-"""Drawn width of every unit [m] (the vehicle file has tracks, not body widths)."""
-
-
-def unit_outline(unit) -> tuple[float, float]:
-    """(x_min, x_max) [m] of a unit's drawn box in its own frame."""
-    xs = [0.0, unit.cm_x_m, *(a.x_m for a in unit.axles)]
-    if unit.rear_hitch_x_m is not None:
-        xs.append(unit.rear_hitch_x_m)
-    return min(xs) - 1.0, max(xs) + 1.0
-
-
-def unit_poses(vehicle, result) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Per unit (x [m], y [m], heading [rad]) of its frame origin in the road frame, each (n_t,).
-
-    The road frame moves with the nominal motion: x is the distance ahead of V t.
-    """
-    t = result.t
-    r = result.state("r")
-    heading = cumulative_trapezoid(r, t, initial=0.0)
-    v = result.state("v")
-    speed = result.speed_mps
-    x_dot = speed * np.cos(heading) - v * np.sin(heading) - speed
-    y_dot = speed * np.sin(heading) + v * np.cos(heading)
-    x = cumulative_trapezoid(x_dot, t, initial=0.0)
-    y = cumulative_trapezoid(y_dot, t, initial=0.0)
-    poses = [(x, y, heading)]
-    for i, previous in enumerate(vehicle.units[:-1], start=1):
-        px, py, ph = poses[-1]
-        hitch_x = px + previous.rear_hitch_x_m * np.cos(ph)
-        hitch_y = py + previous.rear_hitch_x_m * np.sin(ph)
-        poses.append((hitch_x, hitch_y, ph + result.state(f"phi_{i}")))
-    return poses
-
+from ._vehicle_drawing import FORCE_ARROW_M_PER_N
+from ._vehicle_drawing import unit_poses as unit_poses
 
 STATE_UNITS = {"phi": "rad", "v": "mps", "r": "radps", "dphi": "radps"}
 """Unit suffix of each kind of state in CSV column names: articulation angles phi_i [rad],
@@ -99,29 +68,104 @@ def write_csv(result, path: Path, tyre_names: list[str]) -> None:
         writer.writerows(zip(*(np.asarray(c).tolist() for c in columns.values()), strict=True))
 
 
-def _blueprint():
-    """The viewer layout: top view and summary left, time series right."""
+AXLE_COLOURS = {
+    "blue": (31, 119, 180),
+    "orange": (255, 127, 14),
+    "green": (44, 160, 44),
+    "red": (214, 39, 40),
+    "purple": (148, 103, 189),
+}
+"""Colours of a unit's axles in the tyre-force views, front to rear (the right wheel lighter)."""
+
+
+def wheel_rgb(wheel: str) -> tuple[int, int, int]:
+    """A wheel's colour: its axle's (``tractor.axle1.L``: the second colour), lighter on the right."""
+    from ._recording_colours import shade
+
+    axle = int(wheel.split(".")[1].removeprefix("axle"))
+    colour = list(AXLE_COLOURS.values())[axle % len(AXLE_COLOURS)]
+    return shade(colour, 1) if wheel.endswith(".R") else colour
+
+
+def axle_colour_words(n_axles: int) -> str:
+    """The tyre-force view's legend in words: "axle0 blue, axle1 orange (R lighter)"."""
+    names = list(AXLE_COLOURS)
+    return ", ".join(f"axle{k} {names[k % len(names)]}" for k in range(n_axles)) + " (R lighter)"
+
+
+def wheel_unit(wheel: str) -> str:
+    """The unit a wheel name belongs to: ``tractor.axle0.L`` -> ``tractor``."""
+    return wheel.split(".")[0]
+
+
+def _blueprint(vehicle, result):
+    """The viewer layout: the top view and the summary left; right, the articulation angles (their
+    axis fitted to the run), then the tyre forces, one view per unit so that each legend has a few
+    entries, in the corner the signals leave free (:func:`~._recording_cases.legend_corner`)."""
     import rerun.blueprint as rrb
 
+    from ._recording_cases import entity_path, legend_corner
+    from ._vehicle_drawing import view_bounds
+
+    low, high, half_width = view_bounds(vehicle)
+    angles = result.x[:, : len(vehicle.units) - 1]
+    peak = float(np.max(np.abs(angles))) if len(result.t) else 0.0
+    corner = legend_corner(result.t, angles)
+    forces = [
+        rrb.TimeSeriesView(
+            origin=entity_path("signals", "tyre_force", unit.name),
+            name=f"tyre lateral forces, {unit.name} [N]: " + axle_colour_words(len(unit.axles)),
+            plot_legend=rrb.PlotLegend(visible=False),
+        )
+        for unit in vehicle.units
+    ]
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.Spatial2DView(origin="/top_view", name="top view (road frame moving at V)"),
+                rrb.Spatial2DView(
+                    origin="/top_view",
+                    name=f"top view to scale, following the {vehicle.units[0].name} "
+                    "(tyre forces 20 kN per m; grey: at the largest articulation)",
+                    visual_bounds=rrb.VisualBounds2D(x_range=[low, high], y_range=[-half_width, half_width]),
+                ),
                 rrb.TextDocumentView(origin="/run", name="run"),
                 row_shares=[3, 1],
             ),
             rrb.Vertical(
-                rrb.TimeSeriesView(origin="/signals/articulation", name="articulation angles [rad]"),
-                rrb.TimeSeriesView(origin="/signals/tyre_force", name="tyre lateral forces [N]"),
-                rrb.TimeSeriesView(origin="/signals/drive_force", name="drive force [N]"),
+                rrb.TimeSeriesView(
+                    origin="/signals/articulation",
+                    name="articulation angles [rad]",
+                    axis_y=rrb.ScalarAxis(range=(-1.1 * peak, 1.1 * peak)) if peak > 0 else None,
+                    plot_legend=rrb.PlotLegend(corner=corner),
+                ),
+                *forces,
+                rrb.TimeSeriesView(
+                    origin="/signals/drive_force",
+                    name="drive force [N]",
+                    plot_legend=rrb.PlotLegend(visible=False),
+                ),
+                row_shares=[3, *([2] * len(forces)), 1],
             ),
+            column_shares=[1, 1],
         ),
         collapse_panels=True,
     )
 
 
-FORCE_ARROW_M_PER_N = 1.0 / 20000.0
-"""Drawn length of a tyre-force arrow per newton of lateral force [m/N] (20 kN -> 1 m)."""
+def thinned(result, every: int):
+    """``result`` with every ``every``-th sample only (itself for 1): for what is drawn, not measured."""
+    from dataclasses import replace
+
+    if every <= 1:
+        return result
+    return replace(
+        result,
+        t=result.t[::every],
+        x=result.x[::every],
+        slip_angle=result.slip_angle[::every],
+        tyre_force=result.tyre_force[::every],
+        drive_force=result.drive_force[::every],
+    )
 
 
 def log_run(
@@ -133,75 +177,72 @@ def log_run(
     signals: str,
     top_view: str,
     articulation: str | None = None,
+    colour=None,
+    name: str = "",
+    labels: bool = True,
+    every: int = 1,
+    parts: tuple[str, ...] = ("angles", "signals", "top view"),
 ) -> None:
     """Log one run's signals under ``signals`` and its moving top view under ``top_view``.
 
     The articulation angles go under ``articulation`` (default ``signals + "/articulation"``),
-    so that a batch can gather them per engine in one view.
+    so that a batch can gather the engines of one case in one view; the tyre forces and slip
+    angles under ``signals/tyre_force/<unit>/<wheel>`` (and ``slip_angle``). With ``name``, every
+    articulation angle is named ``name`` in the legend (one entry per engine, phi_2, phi_3 ...
+    drawn in lighter shades of ``colour``), every other series ``name: <signal>``; without it, by
+    its signal. Paths are already escaped entity paths. The articulation angles keep every
+    sample; the rest (other states, tyre signals, drive force, top view) only every ``every``-th,
+    which a batch of long runs uses to stay small. ``parts`` says what to log of "angles", "signals"
+    (the other states, tyre signals, drive force) and "top view" (a batch logs what its overview
+    shows first).
 
     ``result`` is a :class:`~combistab.engines.RunResult` (or anything with its fields).
     """
     import rerun as rr
 
-    times = [rr.TimeColumn("sim_time", duration=result.t)]
+    from ._recording_cases import escape
+    from ._recording_colours import shade
+    from ._vehicle_drawing import log_vehicle
+
+    prefix = f"{name}: " if name else ""
     articulation = articulation or f"{signals}/articulation"
-    for name in result.states:
-        group = articulation if name.startswith("phi_") else f"{signals}/states"
+    thin = thinned(result, every)
+    for state in result.states:
+        is_angle = state.startswith("phi_")
+        if ("angles" if is_angle else "signals") not in parts:
+            continue
+        source = result if is_angle else thin
+        path = f"{articulation if is_angle else signals + '/states'}/{state}"
         rec.send_columns(
-            f"{group}/{name}", indexes=times, columns=rr.Scalars.columns(scalars=result.state(name))
+            path,
+            indexes=[rr.TimeColumn("sim_time", duration=source.t)],
+            columns=rr.Scalars.columns(scalars=source.state(state)),
         )
-    has_outputs = len(result.drive_force) == len(result.t) and len(result.t) > 0
-    if has_outputs:
-        for k, wheel in enumerate(tyre_names):
-            rec.send_columns(
-                f"{signals}/tyre_force/{wheel}",
-                indexes=times,
-                columns=rr.Scalars.columns(scalars=result.tyre_force[:, k]),
-            )
-            rec.send_columns(
-                f"{signals}/slip_angle/{wheel}",
-                indexes=times,
-                columns=rr.Scalars.columns(scalars=result.slip_angle[:, k]),
-            )
-        rec.send_columns(
-            f"{signals}/drive_force", indexes=times, columns=rr.Scalars.columns(scalars=result.drive_force)
-        )
-    if not len(result.t):
-        return
-    first_wheel = 0
-    for unit, (x, y, heading) in zip(vehicle.units, unit_poses(vehicle, result), strict=True):
-        entity = f"{top_view}/{unit.name}"
-        low, high = unit_outline(unit)
+        index = int(state.split("_")[1]) - 1 if is_angle else 0
+        style = {"colors": [shade(colour, index)]} if colour is not None else {}
         rec.log(
-            f"{entity}/body",
-            rr.Boxes2D(
-                mins=[[low, -UNIT_WIDTH_M / 2]], sizes=[[high - low, UNIT_WIDTH_M]], labels=[unit.name]
-            ),
+            path,
+            rr.SeriesLines(names=[(name or state) if is_angle else prefix + state], **style),
             static=True,
         )
-        # Everything in the top view is mirrored for the viewer's downward y axis (module docstring).
-        wheels = np.array([[a.x_m, -side * a.track_m / 2] for a in unit.axles for side in (1, -1)])
-        rec.log(f"{entity}/wheels", rr.Points2D(wheels, radii=0.3), static=True)
-        zeros = np.zeros_like(heading)
-        quaternion = np.column_stack([zeros, zeros, np.sin(-heading / 2), np.cos(-heading / 2)])
+    times = [rr.TimeColumn("sim_time", duration=thin.t)]
+    has_outputs = len(thin.drive_force) == len(thin.t) and len(thin.t) > 0
+    if has_outputs and "signals" in parts:
+        for k, wheel in enumerate(tyre_names):
+            for kind, values in (("tyre_force", thin.tyre_force), ("slip_angle", thin.slip_angle)):
+                path = f"{signals}/{kind}/{escape(wheel_unit(wheel))}/{escape(wheel)}"
+                rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=values[:, k]))
+                rec.log(
+                    path,
+                    rr.SeriesLines(names=[prefix + wheel.split(".", 1)[-1]], colors=[wheel_rgb(wheel)]),
+                    static=True,
+                )
         rec.send_columns(
-            entity,
-            indexes=times,
-            columns=rr.Transform3D.columns(
-                translation=np.column_stack([x, -y, zeros]), quaternion=quaternion
-            ),
+            f"{signals}/drive_force", indexes=times, columns=rr.Scalars.columns(scalars=thin.drive_force)
         )
-        n = len(wheels)
-        if has_outputs:
-            forces = result.tyre_force[:, first_wheel : first_wheel + n]
-            vectors = np.stack([np.zeros_like(forces), -forces * FORCE_ARROW_M_PER_N], axis=-1).reshape(-1, 2)
-            origins = np.tile(wheels, (len(result.t), 1))
-            rec.send_columns(
-                f"{entity}/tyre_forces",
-                indexes=times,
-                columns=rr.Arrows2D.columns(vectors=vectors, origins=origins).partition([n] * len(result.t)),
-            )
-        first_wheel += n
+        rec.log(f"{signals}/drive_force", rr.SeriesLines(names=[prefix + "drive force"]), static=True)
+    if len(thin.t) and "top view" in parts:
+        log_vehicle(rec, vehicle, thin, top_view, colour=colour, labels=labels)
 
 
 def run_summary(vehicle, result) -> str:
@@ -210,7 +251,7 @@ def run_summary(vehicle, result) -> str:
         f"# {vehicle.name}\n\nengine **{result.engine}** at {result.speed_mps:g} m/s: "
         f"**{result.status.value}**\n\n"
         f"{result.message}\n\nwall {result.wall_seconds:.3f} s; cost {result.cost}\n\n"
-        "Top view: road frame moving at V (x is the distance ahead of V t); tyre forces as arrows "
+        "Top view: to scale, in a frame that follows the towing unit's mass centre; tyre forces as arrows "
         f"({1 / FORCE_ARROW_M_PER_N / 1000:g} kN per m)."
     )
 
@@ -220,8 +261,18 @@ def _write_rrd(vehicle, result, path: Path, tyre_names: list[str]) -> None:
     import rerun as rr
 
     rec = rr.RecordingStream("combistab", recording_id=f"{vehicle.name}-{result.engine}-{result.speed_mps:g}")
-    rec.save(path, default_blueprint=_blueprint())
-    log_run(rec, vehicle, result, tyre_names, signals="/signals", top_view="/top_view")
+    rec.save(path, default_blueprint=_blueprint(vehicle, result))
+    from ._recording_colours import engine_rgb
+
+    log_run(
+        rec,
+        vehicle,
+        result,
+        tyre_names,
+        signals="/signals",
+        top_view="/top_view",
+        colour=engine_rgb(result.engine),
+    )
     rec.log(
         "/run", rr.TextDocument(run_summary(vehicle, result), media_type=rr.MediaType.MARKDOWN), static=True
     )
