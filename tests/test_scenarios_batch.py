@@ -256,14 +256,22 @@ def test_report_and_recording_from_stored_runs(serial_batch):
     phi = {}
     for chunk in rr.chunk.RrdReader(str(out / "small.rrd")).stream():
         batch = chunk.to_record_batch()
-        if chunk.entity_path.startswith("/articulation/") and chunk.entity_path.endswith("/phi_1"):
+        # (Static chunks on the same entity carry the series' name and colour, no values.)
+        if (
+            chunk.entity_path.startswith("/articulation/")
+            and chunk.entity_path.endswith("/phi_1")
+            and "Scalars:scalars" in batch.schema.names
+        ):
             phi.setdefault(chunk.entity_path, []).extend(
                 v[0] for v in batch.column("Scalars:scalars").to_pylist()
             )
     # One series per simulate run (2 loadings x 2 engines x 2 speeds x 2 disturbances).
     assert len(phi) == 16
     stored = np.load(out / "runs" / "simulate__units[1].cm_x_m=-6.2__truncated__V=26__d0.npz")
-    entity = "/articulation/truncated/units_1_pcm_x_mm6p2_V26_d0/phi_1"
+    from combistab.reports._recording_cases import entity_path
+
+    # In words: the loading (no label here: its key), the speed, the disturbance, the engine.
+    entity = entity_path("articulation", "units_1_.cm_x_m=-6.20", "V=26 m/s", "phi_1=0.01", "truncated", "phi_1")
     assert entity in phi, sorted(phi)
     np.testing.assert_array_equal(phi[entity], stored["x"][:, 0])
 
