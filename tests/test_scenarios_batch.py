@@ -271,7 +271,9 @@ def test_report_and_recording_from_stored_runs(serial_batch):
     from combistab.reports._recording_cases import entity_path
 
     # In words: the loading (no label here: its key), the speed, the disturbance, the engine.
-    entity = entity_path("articulation", "units_1_.cm_x_m=-6.20", "V=26 m/s", "phi_1=0.01", "truncated", "phi_1")
+    entity = entity_path(
+        "articulation", "units_1_.cm_x_m=-6.20", "V=26 m/s", "phi_1=0.01", "truncated", "phi_1"
+    )
     assert entity in phi, sorted(phi)
     np.testing.assert_array_equal(phi[entity], stored["x"][:, 0])
 
