@@ -190,8 +190,9 @@ def _mujoco_plugin_figures(vehicle, speed: float, start, repeat: int, native_s: 
       the compiled tyre kernel, the engine before the plugin), 60 s integration medians;
     - the floor: the same model without tyres and drive (no plugin), 60 s of RK4 steps by
       ``mujoco.rollout``: what MuJoCo itself costs at this step;
-    - :data:`ROLLOUT_RUNS` runs (speeds spread over +-10 %) by ``run_many``: on one thread and
-      on every core of this process, medians, the speed-up and whether the states are identical.
+    - :data:`ROLLOUT_RUNS` runs (speeds spread over +-10 %) as one rollout batch: on one thread
+      and on every core of this process, interleaved, medians of at least 7, the speed-up and
+      whether the states are identical.
     """
     import mujoco
     from combistab.engines import make_engine
@@ -237,10 +238,12 @@ def _mujoco_plugin_figures(vehicle, speed: float, start, repeat: int, native_s: 
         ]
     )
     threads = len(os.sched_getaffinity(0))
-    results, medians = {}, {}
-    for n in (1, threads):
-
-        def batch(n=n):
+    results, times = {}, {1: [], threads: []}
+    # Interleaved (1 thread, all, 1 thread, ...), so that a drift of the machine's speed (shared
+    # hosts vary by 30 % within a minute here) hits both alike.
+    for _ in range(max(repeat, 7)):
+        for n in times:
+            start_time = time.perf_counter()
             results[n] = rollout_runs(
                 engine.model,
                 cases,
@@ -250,8 +253,8 @@ def _mujoco_plugin_figures(vehicle, speed: float, start, repeat: int, native_s: 
                 n_angles=len(vehicle.units) - 1,
                 threads=n,
             )
-
-        medians[n] = _median_seconds(batch, repeat)
+            times[n].append(time.perf_counter() - start_time)
+    medians = {n: statistics.median(t) for n, t in times.items()}
     identical = all(
         np.array_equal(a.qpos, b.qpos) and np.array_equal(a.qvel, b.qvel)
         for a, b in zip(results[1], results[threads], strict=True)
