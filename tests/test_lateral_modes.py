@@ -11,25 +11,7 @@ import numpy as np
 import pytest
 from combistab.derive import lateral_modes, vehicle_modal_analysis
 from combistab.scenarios import bundled_vehicle, load_vehicle, vehicle_from_mapping
-
-# An understeering rigid truck (b C_r > a C_f) whose yaw mode is oscillatory at speed.
-TRUCK = {
-    "name": "rigid truck",
-    "tyre": {
-        "model": "schallamach-turner",
-        "cornering_stiffness": {"law": "constant", "value_N_per_rad": 150000.0},
-        "friction": {"mu0": 0.8, "mu1_per_N": 0.0},
-    },
-    "units": [
-        {
-            "name": "truck",
-            "mass_kg": 12000.0,
-            "yaw_inertia_kg_m2": 60000.0,
-            "cm_x_m": 0.0,
-            "axles": [{"x_m": 2.0, "track_m": 2.0, "tyres": 2}, {"x_m": -3.0, "track_m": 1.8, "tyres": 4}],
-        }
-    ],
-}
+from test_derive_single_track import TRUCK  # an understeering rigid truck: oscillatory yaw mode
 
 
 @pytest.mark.parametrize("speed", [15.0, 27.78, 40.0])
