@@ -8,9 +8,11 @@ left the model's range, the speed diagnostics. The contract items of the engines
 callback engine (``_mujoco.py``):
 
 - Divergence. A step is the first bad one if the plugin recorded trouble (a wheel rolling back,
-  a non-finite force: the time of the RK4 stage that found it), the state is not finite, or an
-  articulation angle reached ``JACKKNIFE_RAD`` (the time at the end of that step); the run keeps
-  the samples before that step, as the callback engine does.
+  a non-finite force: the time of the RK4 stage that found it), the state is not finite, an
+  articulation angle reached ``JACKKNIFE_RAD`` (the time at the end of that step), or its time did
+  not advance (``mujoco.rollout`` stops at MuJoCo's first warning, a value past 1e10, and repeats
+  the last state: those samples are no motion); the run keeps the samples before that step, as
+  the callback engine does.
 - Budget. The steps go in chunks of at most :data:`CHUNK_STEPS` (whole sample intervals); after
   each chunk the wall clock is checked, so a run stops within one chunk of its budget
   (about 10 ms on 8 units) with the samples it finished.
@@ -30,6 +32,12 @@ from mujoco import rollout as mujoco_rollout
 
 from ._engine import JACKKNIFE, JACKKNIFE_RAD, NON_FINITE, ROLLING_BACK, Status
 from ._mujoco_plugin import STATE_FIELDS, TROUBLE_ROLLING_BACK
+
+MUJOCO_STOPPED = (
+    "MuJoCo stopped stepping (its warning for a position, velocity or acceleration that is not "
+    "finite or past 1e10)"
+)
+"""The divergence reason when ``mujoco.rollout`` stopped at a warning of MuJoCo's."""
 
 CHUNK_STEPS = 2000
 """Most steps per ``mujoco.rollout`` call: the resolution of the budget check."""
@@ -99,18 +107,27 @@ def initial_full_state(
     return state
 
 
-def _first_bad_step(states: np.ndarray, layout: StateLayout, n_angles: int):
-    """(index, message) of the first step of ``states`` (n_steps, size) out of range, or None."""
+def _first_bad_step(states: np.ndarray, layout: StateLayout, n_angles: int, start_time: float):
+    """(index, message) of the first step of ``states`` (n_steps, size) out of range, or None.
+
+    ``start_time`` [s]: the time of the state the chunk started from. A step whose time did not
+    advance is one ``mujoco.rollout`` did not take: it stops at MuJoCo's first warning (a
+    position, velocity or acceleration not finite or past 1e10) and repeats the last state.
+    """
     plugin = states[:, layout.plugin]
     trouble = plugin[:, STATE_FIELDS.index("trouble")] != 0
     qpos, qvel = states[:, layout.qpos], states[:, layout.qvel]
     finite = np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
     angles = np.abs(qpos[:, 3 : 3 + n_angles])
     jackknife = (angles >= JACKKNIFE_RAD).any(axis=1) if n_angles else np.zeros(len(states), bool)
-    bad = np.flatnonzero(trouble | ~finite | jackknife)
+    times = states[:, layout.time]
+    stalled = ~(np.diff(np.concatenate([[start_time], times])) > 0)
+    bad = np.flatnonzero(trouble | ~finite | jackknife | stalled)
     if not len(bad):
         return None
     i = int(bad[0])
+    if stalled[i] and not trouble[i]:
+        return i, f"diverged at t = {times[i]:.4f} s: {MUJOCO_STOPPED}"
     if trouble[i]:
         code = plugin[i, STATE_FIELDS.index("trouble")]
         when = plugin[i, STATE_FIELDS.index("trouble_time")]
@@ -177,7 +194,7 @@ def rollout_runs(
             states, _ = pool.rollout(model, datas, current[active], nstep=n_steps)
             for row, case in enumerate(active):
                 trajectory = states[row]
-                bad = _first_bad_step(trajectory, layout, n_angles)
+                bad = _first_bad_step(trajectory, layout, n_angles, float(current[case, layout.time]))
                 good = trajectory if bad is None else trajectory[: bad[0]]
                 plugin = good[:, layout.plugin]
                 if len(good):

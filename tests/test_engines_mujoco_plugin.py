@@ -235,6 +235,7 @@ def test_plain_mujoco_steps_the_exported_model_as_simulate_does(tmp_path):
     # so compare the articulation): the 1e-9 rad; measured 0 (the same steps).
     assert np.max(np.abs(rows[:, 0] - reference[:, 0])) < 1e-9
     assert np.max(np.abs(rows[:, 4] - reference[:, 3])) < 1e-9
+    assert np.max(np.abs(rows[:, 3] - reference[:, 2])) < 1e-9  # the yaw rate r
 
 
 def test_without_a_c_compiler_the_error_says_so(tmp_path, monkeypatch):
@@ -248,13 +249,23 @@ def test_without_a_c_compiler_the_error_says_so(tmp_path, monkeypatch):
         "COMBISTAB_CACHE": str(tmp_path / "cli-cache"),
     }
     done = _cli("export", str(bundled_vehicle()), "--speed", "24", "--out", str(tmp_path / "out"), env=env)
-    assert done.returncode == 1 and "not found" in done.stderr and "Traceback" not in done.stderr
+    # One line that says what is missing and what runs without it, no traceback.
+    (line,) = done.stderr.strip().splitlines()
+    assert done.returncode == 1 and line.startswith("combistab: building the MuJoCo plugin combistab.tyres: ")
+    assert "not found" in line and "forces='python'" in line
 
 
-def test_a_hand_edited_model_with_a_bad_wheel_does_not_load(engine):
-    bad = engine.mjcf.replace("schallamach-turner", "no-such-law", 1)
-    with pytest.raises(ValueError, match="plugin->init failed"):
-        mujoco.MjData(mujoco.MjModel.from_xml_string(bad))
+def test_a_hand_edited_model_the_plugin_cannot_serve_does_not_load(engine):
+    # A wheel with an unknown law, and a drive site turned by 90 degrees (the drive would push
+    # sideways while the formula assumes the body's x axis: silently wrong before the check).
+    bad_law = engine.mjcf.replace("schallamach-turner", "no-such-law", 1)
+    turned = engine.mjcf.replace(
+        'name="tractor.drive" pos="0 0 0"', 'name="tractor.drive" pos="0 0 0" euler="0 0 90"'
+    )
+    assert turned != engine.mjcf
+    for text in (bad_law, turned):
+        with pytest.raises(ValueError, match="plugin->init failed"):
+            mujoco.MjData(mujoco.MjModel.from_xml_string(text))
 
 
 def test_a_second_copy_of_the_plugin_in_one_process_is_refused_clearly(tmp_path):
@@ -271,3 +282,30 @@ def test_a_second_copy_of_the_plugin_in_one_process_is_refused_clearly(tmp_path)
     done = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert "already registered in this process" in done.stdout and "one library per process" in done.stdout
+
+
+def test_a_run_that_mujoco_stopped_stepping_is_a_divergence_not_a_result(engine, tmp_path, monkeypatch):
+    # mujoco.rollout stops at MuJoCo's first warning (here a velocity past 1e10) and repeats the
+    # last state for the remaining steps: finite, below 90 degrees, no tyre trouble. Before the
+    # fix such a run was "completed" with frozen samples.
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to MUJOCO_LOG.TXT in the cwd
+    result = engine.run(2e10, [0.01, 0.0, 0.0, 0.0], 1.0, outputs=False)
+    assert result.status is Status.DIVERGED
+    assert result.message.startswith("diverged at t = 0.0100 s: MuJoCo stopped stepping")
+    # Only the samples MuJoCo really stepped to: the start and its first step.
+    assert len(result.t) == 2
+
+
+def test_the_same_plugin_built_under_two_cache_folders_loads_once(tmp_path):
+    # Switching COMBISTAB_CACHE within one process builds the same library (same digest) again
+    # elsewhere; that is the plugin already registered, not a conflict.
+    program = (
+        "from pathlib import Path\n"
+        "from combistab.engines._mujoco_plugin import load_plugin\n"
+        f"first = load_plugin(Path({str(tmp_path / 'a' / 'derive')!r}))\n"
+        f"second = load_plugin(Path({str(tmp_path / 'b' / 'derive')!r}))\n"
+        "print(first == second, first.name == second.name)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["True", "True"]
