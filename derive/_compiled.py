@@ -34,8 +34,7 @@ def _compiler() -> str:
     compiler = os.environ.get("CC", "gcc")
     if shutil.which(compiler) is None:
         raise CompilationError(
-            f"C compiler {compiler!r} not found (set $CC, or install gcc: ./setup.sh installs it); "
-            "the native engine can use the generated Python instead (rhs='python')"
+            f"C compiler {compiler!r} not found (set $CC, or install gcc: ./setup.sh installs it)"
         )
     return compiler
 
@@ -90,7 +89,12 @@ def shared_library(derivation: Derivation) -> Path:
     library = derivation.directory / "model.so"
     if library.exists():
         return library
-    return compile_shared_library([derivation.directory / "model.c"], library)
+    try:
+        return compile_shared_library([derivation.directory / "model.c"], library)
+    except CompilationError as error:
+        raise CompilationError(
+            f"{error}; the native engine can use the generated Python instead (rhs='python')"
+        ) from None
 
 
 class CompiledRHS:

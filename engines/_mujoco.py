@@ -1,4 +1,11 @@
-"""The MuJoCo engine: the vehicle as a MuJoCo kinematic tree, tyre and drive forces in a callback.
+"""The MuJoCo engine: the vehicle as a MuJoCo kinematic tree, tyre and drive forces in MuJoCo itself.
+
+By default (``forces="plugin"``) the model carries the engine plugin ``combistab.tyres``
+(:mod:`._mujoco_plugin`; what it computes is the C template's header), which applies the same
+forces as the callback below inside ``mj_step``: runs are MuJoCo stepping alone, by
+``mujoco.rollout`` (:mod:`._mujoco_rollout`), several cases at once on all cores
+(:meth:`MujocoEngine.run_many`). The callback (``forces="compiled"`` or ``"python"``) is the
+reference the plugin is tested against; the rest of this docstring describes it.
 
 Model (generated from the vehicle by :func:`vehicle_mjcf`; nothing is written per vehicle)::
 
@@ -26,7 +33,7 @@ Forces, all set in ``mjcb_control`` at every evaluation of the equations (every 
   subtree, the slides x, y the subtree's force. That is ``mj_applyFT``'s J^T (checked against
   the model's joints when the engine is built; the independent model's accelerations agree to
   rounding), without one call per unit (1.8 us each: half of the Python callback at 8 units).
-  By default (``forces="compiled"``) this arithmetic, and g and f - c below, run as C generated
+  With ``forces="compiled"`` this arithmetic, and g and f - c below, run as C generated
   for the model (:func:`tyre_kernel_source`: the indices, wheel positions and each wheel's law,
   the plug-in's SymPy expression by ``sympy.ccode``, as constants), compiled once per model and
   called through ``ctypes``; its Python twin (``forces="python"``) is the reference it is tested
@@ -598,8 +605,7 @@ class MujocoEngine(Engine):
                 tyre_kernel_source(self), default_cache_dir().parent / "mujoco", "tyres"
             )
         except CompilationError as error:
-            hint = "(the mujoco engine runs without it: forces='python')"
-            raise CompilationError(f"{error}\n{hint}") from None
+            raise CompilationError(f"{error}; the mujoco engine runs without it as forces='python'") from None
         function = ctypes.CDLL(str(library)).tyre_forces
         function.restype, function.argtypes = ctypes.c_int, [ctypes.c_void_p] * 11
         return function

@@ -107,18 +107,27 @@ def plugin_library(cache_dir: Path | None = None) -> Path:
     try:
         return cached_shared_library(plugin_source(), folder, "combistab_tyres", _compile_flags())
     except CompilationError as error:
-        hint = "(the mujoco engine can run without it: forces='compiled' or 'python', a Python callback)"
-        raise CompilationError(f"building the MuJoCo plugin {PLUGIN_NAME}: {error}\n{hint}") from None
+        raise CompilationError(
+            f"building the MuJoCo plugin {PLUGIN_NAME}: {error}; the mujoco engine runs without a "
+            "compiler as forces='python' (a Python callback)"
+        ) from None
 
 
 def load_plugin(cache_dir: Path | None = None) -> Path:
     """Build (if needed) and register the plugin with MuJoCo in this process; its library's path.
 
-    Loading the same library again is harmless (the loader returns the loaded one). MuJoCo
-    registers a plugin name once per process: with another copy already loaded (an exported
-    ``combistab_tyres.so``, perhaps of another version), :class:`PluginConflictError`.
+    Loading the same library again is harmless (the loader returns the loaded one), and so is
+    the same build under another cache folder (the same file name, a digest of the source: the
+    loaded one is returned). MuJoCo registers a plugin name once per process: with another
+    library already loaded (an exported ``combistab_tyres.so``, perhaps of another version),
+    :class:`PluginConflictError`.
     """
     library = plugin_library(cache_dir)
+    same = _loaded_copy(library.name)
+    if same is not None:
+        # The same digest (source and flags) built under another cache folder: the same plugin,
+        # already registered.
+        return same
     try:
         mujoco.mj_loadPluginLibrary(str(library))
     except mujoco.FatalError as error:
@@ -130,6 +139,20 @@ def load_plugin(cache_dir: Path | None = None) -> Path:
             "plugin per name, so use one library per process"
         ) from None
     return library
+
+
+def _loaded_copy(file_name: str) -> Path | None:
+    """The path of a library called ``file_name`` this process has loaded already (Linux's
+    ``/proc/self/maps``), or None (also where there is no such file)."""
+    try:
+        lines = Path("/proc/self/maps").read_text().splitlines()
+    except OSError:
+        return None
+    for line in lines:
+        path = line.split(maxsplit=5)[-1] if line.count(" ") >= 5 else ""
+        if path.endswith("/" + file_name):
+            return Path(path)
+    return None
 
 
 class PluginConflictError(RuntimeError):

@@ -25,7 +25,14 @@
  *                   qfrc_passive + qfrc_applied, c qfrc_bias and a = -beta (u0 - V) held over
  *                   the step.
  * After each step (advance): the step's drift of u0 is removed by projecting qvel onto u0 = V
- * along M^-1 g (the velocity change of an impulse of the drive), and a is set from what is left.
+ * along M^-1 g (the velocity change of an impulse of the drive), and a is set from what is left;
+ * after the projection that is rounding (u0 - V <= 1e-14 m/s), so the Baumgarte term a matters
+ * only where no projection follows a step (an integrator other than mj_step's, a state set by
+ * hand before the first step).
+ *
+ * Applied loads: qfrc_applied enters f, so the drive holds u0 = V against it; xfrc_applied (the
+ * viewer's mouse perturbation) does not (MuJoCo has no public call that maps it here), and then
+ * only the projection after each step restores the speed.
  *
  * A wheel that does not roll forward (longitudinal velocity <= 0) or a non-finite force is
  * recorded in the plugin state (first time and reason) and that evaluation applies no tyre and no
@@ -167,7 +174,15 @@ static int init(const mjModel* m, mjData* d, int instance) {
   char* save = NULL;
   char* token[7];
   for (int k = 0; k < n; k++) {
-    for (int i = 0; i < 7; i++) token[i] = strtok_r(k == 0 && i == 0 ? text : NULL, " \t\r\n", &save);
+    int missing = 0;
+    for (int i = 0; i < 7; i++) {
+      token[i] = strtok_r(k == 0 && i == 0 ? text : NULL, " \t\r\n", &save);
+      missing = missing || !token[i];
+    }
+    if (missing) {  /* cannot happen after wheel_count, kept for safety */
+      free(text);
+      return fail(tyres, "attribute 'wheels' needs 7 tokens per wheel: BODY LAW X Y Q C MU");
+    }
     Wheel* w = &tyres->wheel[k];
     w->body = mj_name2id(m, mjOBJ_BODY, token[0]);
     w->law = -1;
@@ -180,9 +195,11 @@ static int init(const mjModel* m, mjData* d, int instance) {
     bad = bad || parse_number(token[6], &w->mu);
     bad = bad || !(w->load > 0) || !(w->stiffness > 0) || !(w->mu > 0);
     if (bad) {
+      mju_warning("%s: wheel %d of attribute 'wheels' (body '%s', law '%s') is not BODY LAW X Y Q C MU: "
+                  "a body of the model, a known law, then numbers with Q, C, MU > 0",
+                  PLUGIN_NAME, k, token[0] ? token[0] : "", token[1] ? token[1] : "");
       free(text);
-      return fail(tyres, "a wheel of attribute 'wheels' is not BODY LAW X Y Q C MU "
-                         "(a body of the model, a known law, numbers; Q, C, MU > 0)");
+      return fail(tyres, "bad 'wheels' attribute (see the line above)");
     }
   }
   free(text);
@@ -194,10 +211,13 @@ static int init(const mjModel* m, mjData* d, int instance) {
       }
       int site = m->actuator_trnid[2 * i];
       const mjtNum* pos = m->site_pos + 3 * site;
+      const mjtNum* quat = m->site_quat + 4 * site;
       const mjtNum* gear = m->actuator_gear + 6 * i;
-      if (pos[0] != 0 || pos[1] != 0 || pos[2] != 0 || gear[0] != 1 || gear[1] != 0 || gear[2] != 0 ||
-          gear[3] != 0 || gear[4] != 0 || gear[5] != 0) {
-        return fail(tyres, "the drive actuator's site must be its body's origin, with gear 1 0 0 0 0 0");
+      if (pos[0] != 0 || pos[1] != 0 || pos[2] != 0 || quat[0] != 1 || quat[1] != 0 || quat[2] != 0 ||
+          quat[3] != 0 || gear[0] != 1 || gear[1] != 0 || gear[2] != 0 || gear[3] != 0 || gear[4] != 0 ||
+          gear[5] != 0) {
+        return fail(tyres, "the drive actuator's site must be its body's origin, aligned with the body "
+                           "(no rotation), with gear 1 0 0 0 0 0: the drive pushes along the body's x axis");
       }
       tyres->towing_body = m->site_bodyid[site];
       tyres->drive_output = m->actuator_outadr[i];
