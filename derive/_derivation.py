@@ -215,7 +215,10 @@ def _install(staging: Path, folder: Path) -> None:
             return
         if folder.exists():
             aside = Path(tempfile.mkdtemp(prefix=".incomplete-", dir=folder.parent))
-            os.replace(folder, aside / "folder")
+            try:
+                os.replace(folder, aside / "folder")
+            except FileNotFoundError:  # another process moved it aside first
+                pass
             shutil.rmtree(aside, ignore_errors=True)
         try:
             staging.rename(folder)
@@ -236,7 +239,9 @@ def derive_model(
     """Derive (or load from the cache) the full and truncated equations of ``model``.
 
     ``kane_route`` picks how Kane's equations are formed (:data:`KANE_ROUTES`); both give the
-    same equations, the generic ``"sympy"`` route only more slowly.
+    same equations, the generic ``"sympy"`` route only more slowly. ``use_cache=False`` derives
+    again (cold) but keeps a complete folder of the same digest that is already there: other
+    processes may be loading it, and the digest names its content.
     """
     if order not in (3, 5):
         raise ValueError(f"order must be 3 or 5, got {order!r}")

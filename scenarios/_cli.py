@@ -475,7 +475,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", metavar="DIR", help="output folder (default reports/derive/<vehicle>-order<N>)"
     )
     derive.add_argument(
-        "--no-cache", action="store_true", help="derive cold, ignoring (and refreshing) the cache"
+        "--no-cache",
+        action="store_true",
+        help="derive cold, ignoring the cache (a complete cached copy is kept: others may be reading it)",
     )
     derive.add_argument("--json", action="store_true", help="print the summary as JSON")
     derive.set_defaults(run=_derive)
