@@ -245,7 +245,8 @@ def onset_speed(
                 f"the wall-clock budget of {budget_s:g} s was spent after {len(samples)} runs "
                 f"(sigma(V) samples {samples}); raise the budget to search longer"
             )
-        budget = min(run_budget_s, deadline.remaining())
+        # Each run's budget as if they ran one after another, within what the search has left.
+        budget = min(run_budget_s * len(speeds), deadline.remaining())
         results = (
             engine.run_many(speeds, [initial] * len(speeds), duration_s, outputs=False, budget_s=budget)
             if len(speeds) > 1

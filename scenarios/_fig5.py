@@ -372,7 +372,8 @@ def fig5(
                         [speed] * len(plan),
                         [a * direction for a in amplitudes],
                         duration_s,
-                        budget_s=min(RUN_BUDGET_S, deadline.remaining()),
+                        # Each run's budget as if one after another, within what is left.
+                        budget_s=min(RUN_BUDGET_S * len(plan), deadline.remaining()),
                     )
                 )
                 if plan and engine.runs_in_parallel and not deadline.spent()

@@ -384,7 +384,8 @@ def _read_study(name: str, reader: TableReader) -> tuple[dict[str, Any], bool]:
         study["engines"] = _engines(reader)
         # Fixed speeds, speeds relative to each loading's V_c, or both (each list runs).
         relative = _number_list(reader, "speeds_relative_to_critical_mps")
-        study["speeds_relative_to_critical_mps"] = relative or []
+        # + 0.0: -0.0 is 0 (run id "V=Vc+0", never "V=Vc-0").
+        study["speeds_relative_to_critical_mps"] = [float(v) + 0.0 for v in relative or []]
         study["speeds_mps"] = (
             _list_or_range(reader, "speeds_mps", "speed_range", above=0.0, required=False) or []
         )

@@ -9,7 +9,7 @@ import math
 import independent_model as im
 import numpy as np
 import pytest
-from combistab.derive import lateral_modes, vehicle_modal_analysis
+from combistab.derive import vehicle_modal_analysis
 from combistab.scenarios import bundled_vehicle, load_vehicle, vehicle_from_mapping
 from test_derive_single_track import TRUCK  # an understeering rigid truck: oscillatory yaw mode
 
@@ -39,21 +39,41 @@ def test_a_single_units_mode_is_the_single_track_models(speed):
     assert analysis.zero_damping_speed_mps is None
 
 
+def independent_modes(matrix: np.ndarray, n_units: int) -> list[tuple[float, float, list[complex]]]:
+    """(damping ratio, frequency [Hz], each unit's yaw rate relative to the largest) per complex
+    pair of ``matrix``, least damped first, written out here from the state order
+    (phi_1..phi_{N-1}, v, r, dphi_1..dphi_{N-1}): unit i turns at r + dphi_1 + ... + dphi_i."""
+    values, vectors = np.linalg.eig(matrix)
+    modes = []
+    for value, vector in zip(values, vectors.T, strict=True):
+        if value.imag <= 1e-9:
+            continue
+        r_index = n_units
+        yaw = [vector[r_index] + sum(vector[r_index + j] for j in range(1, i + 1)) for i in range(n_units)]
+        largest = max(yaw, key=abs)
+        modes.append((-value.real / abs(value), value.imag / (2 * math.pi), [z / largest for z in yaw]))
+    return sorted(modes, key=lambda mode: mode[:2])
+
+
 @pytest.mark.parametrize("stem", ["tractor_semitrailer", "a_double", "a_triple"])
 @pytest.mark.parametrize("speed", [20.0, 27.78])
 def test_modes_are_the_independent_models(stem, speed):
     ours = vehicle_modal_analysis(load_vehicle(bundled_vehicle(stem)), speed).modes
     units = im.read_units(bundled_vehicle(stem))
-    theirs = lateral_modes(im.jacobian(units, speed), len(units))
+    theirs = independent_modes(im.jacobian(units, speed), len(units))
     assert len(ours) == len(theirs) >= 1
-    for a, b in zip(ours, theirs, strict=True):
+    for a, (damping, frequency, yaw) in zip(ours, theirs, strict=True):
         # The two A(V) agree to ~1e-12 relative (test_independent_model.py); eigenvalues of
         # well-separated modes move by as much, so 1e-9 leaves a margin of 1000.
-        assert a.frequency_hz == pytest.approx(b.frequency_hz, rel=1e-9)
-        assert a.damping_ratio == pytest.approx(b.damping_ratio, rel=1e-9, abs=1e-12)
-        # Shapes: each unit's yaw-rate magnitude relative to the largest; 1e-7 absolute allows
-        # for the conditioning of eigenvectors of the close modes of the long chains.
-        np.testing.assert_allclose([s[0] for s in a.shape], [s[0] for s in b.shape], rtol=0, atol=1e-7)
+        assert a.frequency_hz == pytest.approx(frequency, rel=1e-9)
+        assert a.damping_ratio == pytest.approx(damping, rel=1e-9, abs=1e-12)
+        # Shapes: each unit's yaw-rate magnitude relative to the largest (1e-7 absolute allows for
+        # the conditioning of eigenvectors of the close modes of the long chains), and its phase
+        # where the unit moves at all (above 1e-3 of the largest; 1e-4 deg).
+        np.testing.assert_allclose([s[0] for s in a.shape], np.abs(yaw), rtol=0, atol=1e-7)
+        for (magnitude, phase), z in zip(a.shape, yaw, strict=True):
+            if magnitude > 1e-3:
+                assert abs((phase - math.degrees(np.angle(z)) + 180) % 360 - 180) < 1e-4
 
 
 def test_the_zero_damping_speed_is_where_the_least_damped_mode_has_none():
