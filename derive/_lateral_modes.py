@@ -110,7 +110,10 @@ def modal_analysis(linear: Linear, speed_mps: float, n_units: int, zero_damping_
     """:class:`ModalAnalysis` of A(``speed_mps``) from ``linear`` (V -> A(V))."""
     if not (math.isfinite(speed_mps) and speed_mps > 0):
         raise ValueError(f"speed must be a finite number > 0 m/s, got {speed_mps!r}")
-    modes = tuple(lateral_modes(linear(speed_mps), n_units))
+    matrix = linear(speed_mps)
+    if not np.all(np.isfinite(matrix)):
+        raise ValueError(f"A(V) is not finite at V = {speed_mps:g} m/s: no modes there")
+    modes = tuple(lateral_modes(matrix, n_units))
     return ModalAnalysis(float(speed_mps), modes, zero_damping_speed_mps)
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from ._cli_arguments import disturbed_state, finite_number
+from ._cli_arguments import disturbed_state, finite_number, output_folder
 from ._cli_batch import EXIT_OK
 from ._json_output import json_text
 from ._problems import InvalidInputError
@@ -40,9 +40,10 @@ def run_export(args: argparse.Namespace) -> int:
             f"--engine {args.engine}: cannot be exported; exportable engines: {sorted(EXPORTERS)}"
         )
     speed = finite_number("--speed", args.speed, unit="m/s", above=0.0)
+    out = output_folder("--out", args.out)
     vehicle = load_vehicle(args.file)
     initial = disturbed_state(args.disturbance, state_names(len(vehicle.units)))
-    exported = export_model(args.engine, vehicle, speed, initial, args.out)
+    exported = export_model(args.engine, vehicle, speed, initial, out)
     if args.json:
         print(
             json_text({"vehicle": vehicle.name, "xml": str(exported.xml), "library": str(exported.library)})

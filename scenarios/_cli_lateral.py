@@ -18,6 +18,10 @@ from ._cli_batch import EXIT_OK
 from ._json_output import json_text
 from ._vehicle_file import load_vehicle
 
+MAX_SPEED_MPS = 1000.0
+"""The highest ``--speed`` [m/s] taken (3600 km/h): A(V) is finite far beyond, but no road
+vehicle's modes are asked for there."""
+
 PBS_YAW_DAMPING_MIN = 0.15
 """PBS level for yaw damping at 100 km/h (``../shared/lateral-measures.md``); the standard
 measures it by peak ratio after a pulse steer, not from eigenvalues."""
@@ -89,6 +93,7 @@ def run_lateral(args: argparse.Namespace) -> int:
     from combistab.derive import vehicle_modal_analysis
 
     speed = finite_number("--speed", args.speed, unit="m/s", above=0.0)
+    finite_number("--speed", speed, unit="m/s", at_most=MAX_SPEED_MPS, why="far beyond any road vehicle")
     speed_range = speed_range_option(args.speed_range)
     vehicle = load_vehicle(args.file)
     analysis = vehicle_modal_analysis(vehicle, speed, speed_range_mps=speed_range)

@@ -309,3 +309,26 @@ def test_the_same_plugin_built_under_two_cache_folders_loads_once(tmp_path):
     done = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["True", "True"]
+
+
+def test_export_refuses_bad_input_before_any_work(tmp_path):
+    # Each names the option, the value and the rule, exit 2, no traceback.
+    a_file = tmp_path / "a-file"
+    a_file.write_text("")
+    file = str(bundled_vehicle())
+    cases = [
+        (["--speed", "24", "--out", str(a_file)], f"--out {a_file}: is a file, not a folder"),
+        (["--speed", "0", "--out", str(tmp_path / "out")], "--speed 0: must be > 0 m/s"),
+        (
+            ["--speed", "24", "--disturbance", "phi_9=1", "--out", str(tmp_path / "out")],
+            "--disturbance phi_9=1: unknown state 'phi_9'; valid states: phi_1, v, r, dphi_1",
+        ),
+        (
+            ["--speed", "24", "--engine", "exudyn", "--out", str(tmp_path / "out")],
+            "--engine exudyn: cannot be exported; exportable engines: ['mujoco']",
+        ),
+    ]
+    for arguments, message in cases:
+        done = _cli("export", file, *arguments)
+        assert done.returncode == 2 and done.stderr.strip() == message, (arguments, done.stderr)
+    assert not (tmp_path / "out").exists()

@@ -119,3 +119,6 @@ def test_the_lateral_command_prints_the_modes_and_its_json_the_documented_keys()
     assert "zero-damping speed (V_c): 25.804639 m/s" in text.stdout
     bad = _cli("lateral", file, "--speed", "0")
     assert bad.returncode == 2 and bad.stderr.strip() == "--speed 0: must be > 0 m/s"
+    absurd = _cli("lateral", file, "--speed", "1e308")  # overflowed A(V): a traceback before
+    assert absurd.returncode == 2
+    assert absurd.stderr.strip() == "--speed 1e+308: must be <= 1000 m/s (far beyond any road vehicle)"
