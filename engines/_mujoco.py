@@ -86,7 +86,6 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import math
-import os
 import threading
 import time
 import xml.etree.ElementTree as ElementTree
@@ -399,11 +398,9 @@ class MujocoEngine(Engine):
             raise ValueError(f"every axle needs a positive static load; no lumped wheel for {missing}")
         self.runs_in_parallel = forces == "plugin"
         self.plugin_library = load_plugin() if forces == "plugin" else None
-        if forces == "plugin":
-            # Each run sets its own speed in the plugin state; the attribute is the default.
-            self.mjcf = vehicle_mjcf(vehicle, step_s=self.step_s, plugin=self.plugin_attributes(1.0))
-        else:
-            self.mjcf = vehicle_mjcf(vehicle, step_s=self.step_s)
+        # Each run sets its own speed in the plugin state; the attribute (1 m/s) is the default.
+        plugin = self.plugin_attributes(1.0) if forces == "plugin" else None
+        self.mjcf = vehicle_mjcf(vehicle, step_s=self.step_s, plugin=plugin)
         self.model = mujoco.MjModel.from_xml_string(self.mjcf)
         self._n_angles = len(vehicle.units) - 1
         self._body_ids = [mujoco.mj_name2id(self.model, _BODY, unit.name) for unit in vehicle.units]
@@ -633,38 +630,17 @@ class MujocoEngine(Engine):
     def _run_many_impl(self, speeds, initial_states, duration, sample_times, budget_s):
         """The cases as one ``mujoco.rollout`` batch on all cores (:mod:`._mujoco_rollout`)."""
         data = mujoco.MjData(self.model)
-        cases = [
-            initial_full_state(self.model, data, *self.initial_qpos_qvel(v, x), v)
-            for v, x in zip(speeds, initial_states, strict=True)
-        ]
-        raws = []
-        started = [max(map(abs, x[: self._n_angles]), default=0.0) >= JACKKNIFE_RAD for x in initial_states]
-        threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-        rolled = iter(
-            rollout_runs(
-                self.model,
-                np.array([c for c, bad in zip(cases, started, strict=True) if not bad]).reshape(
-                    -1, len(cases[0])
-                ),
-                sample_times,
-                self.step_s,
-                budget_s,
-                n_angles=self._n_angles,
-                threads=threads,
-            )
-            if not all(started)
-            else []
+        cases = np.array(
+            [
+                initial_full_state(self.model, data, *self.initial_qpos_qvel(v, x), v)
+                for v, x in zip(speeds, initial_states, strict=True)
+            ]
         )
-        for x, bad in zip(initial_states, started, strict=True):
-            if bad:
-                message = f"diverged at t = 0.0000 s: {JACKKNIFE}"
-                cost = {"steps": 0, "evaluations": 0, "max_speed_error_mps": 0.0, "max_step_drift_mps": 0.0}
-                raws.append((sample_times[:1], np.array([x], dtype=float), Status.DIVERGED, message, cost))
-                continue
-            run = next(rolled)
+        runs = rollout_runs(self.model, cases, sample_times, self.step_s, budget_s, n_angles=self._n_angles)
+        raws = []
+        for x, run in zip(initial_states, runs, strict=True):
             states = self._common_states(run.qpos, run.qvel)
-            if len(states):
-                states[0] = x  # the initial state exactly as given
+            states[0] = x  # the initial state exactly as given
             raws.append((run.t, states, run.status, run.message, run.cost))
         return raws
 

@@ -23,6 +23,7 @@ The step is constant, ``sample_step / ceil(sample_step / step_s)``: the samples 
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass
 
@@ -139,6 +140,11 @@ def _first_bad_step(states: np.ndarray, layout: StateLayout, n_angles: int, star
     return i, f"diverged at t = {states[i, layout.time]:.4f} s: {reason}"
 
 
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity where the system says, else all)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
 def rollout_runs(
     model: mujoco.MjModel,
     initial_states: np.ndarray,
@@ -147,13 +153,14 @@ def rollout_runs(
     budget_s: float,
     *,
     n_angles: int,
-    threads: int = 1,
+    threads: int | None = None,
 ) -> list[RolloutRun]:
     """Roll every case of ``initial_states`` (n_cases, size) through ``sample_times`` (n_t,) [s].
 
-    ``model.opt.timestep`` is set to the run's step; ``threads`` > 1 runs the cases on that many
-    threads (each a ``MjData`` of its own; results bit-identical to one thread). ``budget_s`` is
-    the wall-clock budget of the whole call.
+    ``model.opt.timestep`` is set to the run's step; the cases run on ``threads`` threads (default
+    :func:`usable_cores`; each a ``MjData`` of its own; results bit-identical to one thread). A
+    case that starts with an articulation angle at or past ``JACKKNIFE_RAD`` is diverged at
+    once. ``budget_s`` is the wall-clock budget of the whole call.
     """
     deadline = time.perf_counter() + budget_s
     layout = StateLayout.of(model)
@@ -171,12 +178,15 @@ def rollout_runs(
         samples[case][0] = initial_states[case][positions]
     reached = [1] * n_cases  # samples recorded
     ends: list[tuple[Status, str] | None] = [None] * n_cases
+    for case, state in enumerate(initial_states):
+        if n_angles and np.max(np.abs(state[layout.qpos][3 : 3 + n_angles])) >= JACKKNIFE_RAD:
+            ends[case] = (Status.DIVERGED, f"diverged at t = {state[layout.time]:.4f} s: {JACKKNIFE}")
     drift = [0.0] * n_cases
     residual = [0.0] * n_cases
     steps_taken = [0] * n_cases
     current = np.array(initial_states, dtype=float)
     chunk_samples = max(1, CHUNK_STEPS // per_sample)
-    n_threads = max(1, min(threads, n_cases))
+    n_threads = max(1, min(usable_cores() if threads is None else threads, n_cases))
     datas = [mujoco.MjData(model) for _ in range(n_threads)]
     pool = mujoco_rollout.Rollout(nthread=n_threads if n_threads > 1 else 0)
     try:
@@ -217,10 +227,10 @@ def rollout_runs(
     finally:
         pool.close()
     runs = []
+    nq = layout.qpos.stop - layout.qpos.start
     for case in range(n_cases):
         status, message = ends[case] or (Status.COMPLETED, "")
         kept = samples[case][: reached[case]]
-        nq = layout.qpos.stop - layout.qpos.start
         cost = {
             "steps": steps_taken[case],
             "evaluations": 4 * steps_taken[case],

@@ -247,11 +247,7 @@ def onset_speed(
             )
         # Each run's budget as if they ran one after another, within what the search has left.
         budget = min(run_budget_s * len(speeds), deadline.remaining())
-        results = (
-            engine.run_many(speeds, [initial] * len(speeds), duration_s, outputs=False, budget_s=budget)
-            if len(speeds) > 1
-            else [engine.run(speeds[0], initial, duration_s, outputs=False, budget_s=budget)]
-        )
+        results = engine.run_many(speeds, [initial] * len(speeds), duration_s, outputs=False, budget_s=budget)
         return [rate_of(speed, result) for speed, result in zip(speeds, results, strict=True)]
 
     def sigma(speed: float) -> float:

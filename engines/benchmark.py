@@ -29,7 +29,6 @@ Run: ``python -m combistab.engines.benchmark [--repeat 5] [--engines native,exud
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
 import sys
 import time
@@ -197,7 +196,7 @@ def _mujoco_plugin_figures(vehicle, speed: float, start, repeat: int, native_s: 
     import mujoco
     from combistab.engines import make_engine
     from combistab.engines._mujoco import vehicle_mjcf
-    from combistab.engines._mujoco_rollout import initial_full_state, rollout_runs
+    from combistab.engines._mujoco_rollout import initial_full_state, rollout_runs, usable_cores
 
     print("mujoco, plugin against callback (60 s simulated):")
     times = {}
@@ -237,7 +236,7 @@ def _mujoco_plugin_figures(vehicle, speed: float, start, repeat: int, native_s: 
             for v, x in zip(speeds, starts, strict=True)
         ]
     )
-    threads = len(os.sched_getaffinity(0))
+    threads = usable_cores()
     results, times = {}, {1: [], threads: []}
     # Interleaved (1 thread, all, 1 thread, ...), so that a drift of the machine's speed (shared
     # hosts vary by 30 % within a minute here) hits both alike.
