@@ -66,14 +66,17 @@ def cached_shared_library(source: str, folder: Path, stem: str, flags: tuple[str
 
     ``flags`` as for :func:`compile_shared_library`. The source is kept beside it (``.c``, same
     name) for whoever wants to read what runs; both are written under temporary names and
-    renamed, so parallel builds never read a half-written file. :class:`CompilationError` on
+    renamed, so parallel builds never read a half-written file. The library's own SHA-256 is kept
+    beside it too (``.so.sha256``): a library that does not match it (damaged on disk: loading a
+    truncated one crashed the process with SIGBUS) is built again. :class:`CompilationError` on
     failure.
     """
     folder.mkdir(parents=True, exist_ok=True)
     digest = hashlib.sha256("\0".join([source, *flags]).encode()).hexdigest()[:20]
     name = f"{stem}-{digest}"
     library = folder / f"{name}.so"
-    if not library.exists():
+    checksum = folder / f"{name}.so.sha256"
+    if not (library.exists() and checksum.exists() and checksum.read_text() == _file_sha256(library)):
         descriptor, staging = tempfile.mkstemp(prefix=f".{name}-", suffix=".c", dir=folder)
         with os.fdopen(descriptor, "w") as file:
             file.write(source)
@@ -81,7 +84,15 @@ def cached_shared_library(source: str, folder: Path, stem: str, flags: tuple[str
             compile_shared_library([Path(staging)], library, flags)
         finally:
             os.replace(staging, folder / f"{name}.c")
+        descriptor, staging = tempfile.mkstemp(prefix=f".{name}-", suffix=".sha256", dir=folder)
+        with os.fdopen(descriptor, "w") as file:
+            file.write(_file_sha256(library))
+        os.replace(staging, checksum)
     return library
+
+
+def _file_sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def shared_library(derivation: Derivation) -> Path:

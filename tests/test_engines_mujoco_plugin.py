@@ -332,3 +332,19 @@ def test_export_refuses_bad_input_before_any_work(tmp_path):
         done = _cli("export", file, *arguments)
         assert done.returncode == 2 and done.stderr.strip() == message, (arguments, done.stderr)
     assert not (tmp_path / "out").exists()
+
+
+def test_a_damaged_cached_plugin_library_is_built_again(tmp_path):
+    # A truncated library in the cache: loading it crashed the process (SIGBUS) before; now the
+    # checksum kept beside it fails and the library is compiled again.
+    cache = tmp_path / "derive"
+    library = plugin_library(cache)
+    library.write_bytes(library.read_bytes()[:1000])
+    program = (
+        "from pathlib import Path\n"
+        "from combistab.engines._mujoco_plugin import load_plugin\n"
+        f"print(load_plugin(Path({str(cache)!r})).stat().st_size)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True)
+    assert done.returncode == 0, (done.returncode, done.stderr)
+    assert int(done.stdout) > 1000
