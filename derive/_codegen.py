@@ -161,10 +161,7 @@ def _rhs_pairs(equations: KaneEquations, slips, forces, law, mass_index: str):
     tan(slip) per tyre, tyre force per tyre, then the entries of M (named by ``mass_index``,
     e.g. "M[{}, {}]") and of F = F0 + G S."""
     n_u = len(equations.speeds)
-    slip_pairs = [
-        (str(t), num / den)
-        for t, num, den in zip(slips, equations.slip_numerators, equations.slip_denominators, strict=True)
-    ]
+    slip_pairs = [(str(t), tangent) for t, tangent in zip(slips, equations.slip_tangents(), strict=True)]
     force_pairs = [(str(s), law_k) for s, law_k in zip(forces, law, strict=True)]
     m, g = equations.mass_matrix, equations.tyre_gains
     dyn_pairs = [(mass_index.format(i, j), m[i, j]) for i in range(n_u) for j in range(n_u)]

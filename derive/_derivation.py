@@ -123,7 +123,7 @@ def model_description(model: MultibodyModel) -> str:
     for t in model.tyres:
         lines.append(
             f"tyre {t.point} {t.model.name} {sympy.srepr(t.load)} {sympy.srepr(t.cornering_stiffness)} "
-            f"{sympy.srepr(t.friction)}"
+            f"{sympy.srepr(t.friction)} steer={sympy.srepr(t.steer)}"
         )
     return "\n".join(lines)
 

@@ -67,12 +67,31 @@ class KaneEquations:
     def states(self) -> tuple[sympy.Symbol, ...]:
         return (*self.coordinates, *self.speeds)
 
+    def slip_tangents(self) -> list[sympy.Expr]:
+        """tan(alpha_k - delta_k) of every tyre (:func:`steered_slip_tangent`)."""
+        return [
+            steered_slip_tangent(num, den, tyre.steer)
+            for tyre, num, den in zip(self.tyres, self.slip_numerators, self.slip_denominators, strict=True)
+        ]
+
     def tyre_forces(self) -> list[sympy.Expr]:
         """The full nonlinear tyre forces S_k(y) as SymPy expressions."""
         return [
-            tyre.model.lateral_force(num / den, tyre.load, tyre.cornering_stiffness, tyre.friction)
-            for tyre, num, den in zip(self.tyres, self.slip_numerators, self.slip_denominators, strict=True)
+            tyre.model.lateral_force(t, tyre.load, tyre.cornering_stiffness, tyre.friction)
+            for tyre, t in zip(self.tyres, self.slip_tangents(), strict=True)
         ]
+
+
+def steered_slip_tangent(numerator, denominator, steer) -> sympy.Expr:
+    """tan(alpha - delta) of a wheel moving at (u_x, u_y) = (``denominator``, ``numerator``) in its
+    body's frame with steer angle delta = ``steer``: its velocity's lateral over longitudinal
+    component in the wheel's own frame, (u_y cos d - u_x sin d) / (u_x cos d + u_y sin d);
+    u_y / u_x for an unsteered wheel (``steer`` 0)."""
+    steer = sympy.sympify(steer)
+    if steer == 0:
+        return numerator / denominator
+    c, s = sympy.cos(steer), sympy.sin(steer)
+    return (numerator * c - denominator * s) / (denominator * c + numerator * s)
 
 
 def form_kane_equations(model: MultibodyModel) -> KaneEquations:

@@ -84,13 +84,17 @@ class Point:
 
 @dataclass(frozen=True)
 class Tyre:
-    """A lateral tyre force at a point: load Q [N], cornering stiffness C [N/rad], friction mu."""
+    """A lateral tyre force at a point: load Q [N], cornering stiffness C [N/rad], friction mu;
+    ``steer`` the wheel's steer angle delta [rad] (0 for a wheel that is not steered): its slip
+    angle is alpha - delta, its force still along the body's y axis (see
+    :func:`~._kane.steered_slip_tangent`)."""
 
     point: str
     load: Expr
     cornering_stiffness: Expr
     friction: Expr
     model: TyreModel = field(repr=False)
+    steer: Expr = sympy.Integer(0)
 
 
 class MultibodyModel:
@@ -165,8 +169,10 @@ class MultibodyModel:
         cornering_stiffness: Expr,
         friction: Expr,
         model: str = "schallamach-turner",
+        steer: Expr = 0,
     ) -> Tyre:
-        """Add a tyre at ``point``; its force acts along the point's body y axis."""
+        """Add a tyre at ``point``; its force acts along the point's body y axis; ``steer`` is its
+        steer angle (a symbol for a steered wheel, an input of the generated equations)."""
         if point not in self.points:
             raise ValueError(f"Invalid point {point!r}. Valid names: {sorted(self.points)}")
         tyre = Tyre(
@@ -175,6 +181,7 @@ class MultibodyModel:
             sympy.sympify(cornering_stiffness),
             sympy.sympify(friction),
             tyre_model(model),
+            sympy.sympify(steer),
         )
         self.tyres.append(tyre)
         return tyre
@@ -209,7 +216,10 @@ class MultibodyModel:
             symbols |= point.x.free_symbols | point.y.free_symbols
         for tyre in self.tyres:
             symbols |= (
-                tyre.load.free_symbols | tyre.cornering_stiffness.free_symbols | tyre.friction.free_symbols
+                tyre.load.free_symbols
+                | tyre.cornering_stiffness.free_symbols
+                | tyre.friction.free_symbols
+                | tyre.steer.free_symbols
             )
         symbols -= set(self.states)
         if self.forward_speed is not None:

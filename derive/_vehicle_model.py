@@ -10,6 +10,9 @@ Parameter symbols (unit i = 0 the towing unit, axle k of that unit; lengths in m
                    axle's two lumped wheels (the same for left and right: the vehicle is
                    symmetric, and sharing the symbols lets left-right terms cancel exactly)
     V              forward speed [m/s]
+    delta          steer angle [rad] of the towing unit's steered axles (``Vehicle.steered_axles``),
+                   an input: 0 in :func:`parameter_values`, set per instant by a steered run; the
+                   truncated equations are those of the straight-ahead vehicle (delta = 0)
 
 Numbers enter only through :func:`parameter_values`, from the file and its static loads.
 """
@@ -25,6 +28,9 @@ from ._model import MultibodyModel
 SPEED = sympy.Symbol("V")
 """The forward-speed parameter V [m/s]."""
 
+STEER = sympy.Symbol("delta")
+"""The steer angle delta [rad] of the steered wheels (positive: to the left)."""
+
 
 def _unit_symbols(i: int) -> dict[str, sympy.Symbol]:
     return {name: sympy.Symbol(f"{name}_{i}") for name in ("m", "I", "c", "h")}
@@ -37,6 +43,7 @@ def _axle_symbols(i: int, k: int) -> dict[str, sympy.Symbol]:
 def vehicle_model(vehicle: Vehicle) -> MultibodyModel:
     """The symbolic model of a vehicle: one body per unit, two tyres per axle."""
     model = MultibodyModel(vehicle.name)
+    steered = set(vehicle.steered_axles)
     previous = None
     for i, unit in enumerate(vehicle.units):
         s = _unit_symbols(i)
@@ -63,6 +70,7 @@ def vehicle_model(vehicle: Vehicle) -> MultibodyModel:
                     cornering_stiffness=a["C"],
                     friction=a["mu"],
                     model=(axle.tyre or vehicle.tyre).model,
+                    steer=STEER if i == 0 and k in steered else 0,
                 )
         previous = unit
     model.set_forward_speed(SPEED)
@@ -70,7 +78,7 @@ def vehicle_model(vehicle: Vehicle) -> MultibodyModel:
 
 
 def parameter_values(vehicle: Vehicle) -> dict[sympy.Symbol, float]:
-    """Numeric value of every parameter symbol of :func:`vehicle_model` (not V)."""
+    """Numeric value of every parameter symbol of :func:`vehicle_model` (not V; delta = 0)."""
     values: dict[sympy.Symbol, float] = {}
     for i, unit in enumerate(vehicle.units):
         s = _unit_symbols(i)
@@ -91,4 +99,6 @@ def parameter_values(vehicle: Vehicle) -> dict[sympy.Symbol, float]:
         values[a["Q"]] = wheel.load_N
         values[a["C"]] = wheel.cornering_stiffness_N_per_rad
         values[a["mu"]] = wheel.mu
+    values[STEER] = 0.0  # straight ahead; last, so that code drawing one number per parameter in
+    # this order (tests perturbing the vehicle) draws for the physical parameters as before
     return values

@@ -25,6 +25,7 @@ from ._critical_mode import critical_direction as critical_direction
 from ._critical_mode import critical_mode as critical_mode
 from ._critical_mode import critical_mode_envelope as critical_mode_envelope
 from ._engine import Engine as Engine
+from ._engine import Motion as Motion
 from ._engine import RunResult as RunResult
 from ._engine import Status as Status
 from ._export import EXPORTERS as EXPORTERS
@@ -82,6 +83,7 @@ __all__ = [
     "Engine",
     "GrowthRate",
     "Onset",
+    "Motion",
     "RunResult",
     "SchallamachTurner",
     "Status",

@@ -26,10 +26,21 @@ Contract for implementers (a subclass of :class:`Engine`):
 
 :meth:`Engine.run` checks the arguments, calls ``_run_impl`` and ``_outputs`` and returns a
 frozen :class:`RunResult` with its :class:`~._validity.Validity`.
+
+Lateral runs (engines with ``lateral = True``): ``run(..., steer=SteerInput, motion=True)``.
+
+6. ``_run_lateral_impl(speed, initial_state, duration, sample_times, budget, steer)`` is
+   ``_run_impl`` with the steered wheels' slip angle alpha - delta(t) (``steer`` a
+   :class:`~combistab.scenarios.SteerInput`, or None for straight ahead), recording what
+   ``_motion`` needs.
+7. ``_motion(speed, times, states, steer)`` returns the run's :class:`Motion` (poses of the units
+   and lateral accelerations), from the engine's own bodies, called right after
+   ``_run_lateral_impl``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 import time
@@ -70,6 +81,30 @@ STATUS_MESSAGES = {
 
 
 @dataclass(frozen=True)
+class Motion:
+    """Where the units went in a lateral run, sampled at the run's times (arrays read-only).
+
+    poses : (n_t, n_units, 3): X [m], Y [m] of each unit's mass centre in the road frame and its
+        heading psi [rad]; unit 0's mass centre starts at the origin heading along X, the others
+        where the initial articulation angles put them.
+    cm_lateral_acceleration : (n_t, n_units) [m/s^2]: each mass centre's acceleration along its
+        own unit's y axis (to the left).
+    axle_lateral_acceleration : (n_t, n_axles) [m/s^2]: the same at each axle's centre (x_m, 0),
+        axles unit by unit in file order (:meth:`Engine.vehicle_axles`).
+    steer_angle : (n_t,) [rad]: delta at the samples (zeros when driven straight ahead).
+    """
+
+    poses: np.ndarray
+    cm_lateral_acceleration: np.ndarray
+    axle_lateral_acceleration: np.ndarray
+    steer_angle: np.ndarray
+
+    def __post_init__(self):
+        for a in (self.poses, self.cm_lateral_acceleration, self.axle_lateral_acceleration, self.steer_angle):
+            a.setflags(write=False)
+
+
+@dataclass(frozen=True)
 class RunResult:
     """One simulated run (arrays are read-only).
 
@@ -77,7 +112,8 @@ class RunResult:
     slip_angle : (n_t, n_tyres) [rad]; tyre_force : (n_t, n_tyres) lateral forces [N];
     drive_force : (n_t,) [N]; status, message; cost : counters of the engine's work;
     wall_seconds : time the run took; validity : the flags of :mod:`._validity` (None for a
-    result not made by :meth:`Engine.run`, e.g. one read back from a file).
+    result not made by :meth:`Engine.run`, e.g. one read back from a file); motion : the
+    :class:`Motion` of a lateral run (``run(..., motion=True)``), else None.
     """
 
     engine: str
@@ -93,6 +129,7 @@ class RunResult:
     cost: dict = field(default_factory=dict)
     wall_seconds: float = 0.0
     validity: Validity | None = None
+    motion: Motion | None = None
 
     def summary(self) -> dict:
         """The run's JSON-ready summary (no arrays): engine, speed, status, message, cost, states,
@@ -139,6 +176,9 @@ class Engine:
     runs_in_parallel = False
     """True for an engine whose :meth:`_run_many_impl` runs independent cases at once."""
 
+    lateral = False
+    """True for an engine with :meth:`_run_lateral_impl` and :meth:`_motion` (steer input, motion)."""
+
     def __init__(self, vehicle):
         self.vehicle = vehicle
         self.state_names = state_names(len(vehicle.units))
@@ -161,17 +201,31 @@ class Engine:
         sample_step: float = 0.01,
         budget_s: float = 300.0,
         outputs: bool = True,
+        steer=None,
+        motion: bool = False,
     ) -> RunResult:
         """Simulate ``duration`` seconds at forward speed ``speed`` from ``initial_state``.
 
         ``sample_step`` [s] spaces the returned samples; ``budget_s`` is the wall-clock budget;
         ``outputs=False`` skips the tyre and drive-force outputs (their arrays are then empty,
-        shape (0, n_tyres) and (0,)), for runs that only need the states.
+        shape (0, n_tyres) and (0,)), for runs that only need the states. ``steer`` (a
+        :class:`~combistab.scenarios.SteerInput`) turns the steered axles by delta(t); ``motion``
+        adds the :class:`Motion` (implied by ``steer``). Both need an engine with ``lateral``.
         """
         state, samples = self._checked(speed, initial_state, duration, sample_step)
+        lateral = steer is not None or motion
+        if lateral and not self.lateral:
+            raise ValueError(f"engine {self.name!r} has no steer input or motion output (lateral runs)")
         start = time.perf_counter()
-        raw = self._run_impl(float(speed), state, float(duration), samples, budget_s)
-        return self._result(float(speed), raw, time.perf_counter() - start, outputs)
+        if lateral:
+            raw = self._run_lateral_impl(float(speed), state, float(duration), samples, budget_s, steer)
+        else:
+            raw = self._run_impl(float(speed), state, float(duration), samples, budget_s)
+        wall = time.perf_counter() - start
+        result = self._result(float(speed), raw, wall, outputs)
+        if not lateral:
+            return result
+        return dataclasses.replace(result, motion=self._motion(float(speed), result.t, result.x, steer))
 
     def run_many(
         self,
@@ -266,6 +320,12 @@ class Engine:
     def _run_impl(self, speed, initial_state, duration, sample_times, budget_s):
         raise NotImplementedError
 
+    def _run_lateral_impl(self, speed, initial_state, duration, sample_times, budget_s, steer):
+        raise NotImplementedError
+
+    def _motion(self, speed: float, times: np.ndarray, states: np.ndarray, steer) -> Motion:
+        raise NotImplementedError
+
     def _outputs(self, speed: float, states: np.ndarray):
         """(slip angle (n_t, n_tyres) [rad], tyre force (n_t, n_tyres) [N], drive force (n_t,) [N])."""
         raise NotImplementedError
@@ -278,3 +338,7 @@ class Engine:
             for k in range(len(unit.axles))
             for side in ("L", "R")
         ]
+
+    def vehicle_axles(self) -> list[str]:
+        """Names of the axles, in the order of :attr:`Motion.axle_lateral_acceleration`: '<unit>.axle<k>'."""
+        return [f"{unit.name}.axle{k}" for unit in self.vehicle.units for k in range(len(unit.axles))]

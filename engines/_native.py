@@ -20,8 +20,9 @@ from combistab.derive import CompiledRHS, derive, vehicle_parameter_vector
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+from ._chain_motion import chain_motion
 from ._compiled_dop853 import BUDGET_SPENT, STEP_TOO_SMALL, TOO_SMALL_STEP, CompiledDop853
-from ._engine import JACKKNIFE, JACKKNIFE_RAD, NON_FINITE, ROLLING_BACK, Engine, Status
+from ._engine import JACKKNIFE, JACKKNIFE_RAD, NON_FINITE, ROLLING_BACK, Engine, Motion, Status
 
 CHUNK_SAMPLES = 1000
 """Samples per solve_ivp call (10 s at the default 0.01 s); the budget is checked within each."""
@@ -46,6 +47,7 @@ class NativeEngine(Engine):
 
     name = "native"
     RHS_KINDS = ("compiled", "python")
+    lateral = True
 
     def __init__(
         self,
@@ -77,9 +79,45 @@ class NativeEngine(Engine):
         return lambda y: full.rhs(y, speed, p)
 
     def _run_impl(self, speed, initial_state, duration, sample_times, budget_s):
+        self._steer_angles = None
         if self._integrates_in_c():
             return self._run_compiled(speed, initial_state, duration, sample_times, budget_s)
         field = self._field(speed)
+        return self._run_ivp(speed, lambda t, y: field(y), initial_state, duration, sample_times, budget_s)
+
+    def _run_lateral_impl(self, speed, initial_state, duration, sample_times, budget_s, steer):
+        """:meth:`_run_impl` through ``solve_ivp`` with delta(t) set in p at every evaluation, on the
+        state extended by unit 0's heading and mass-centre position (psi, X, Y), integrated with it:
+        psi' = r, X' = V cos psi - v sin psi, Y' = V sin psi + v cos psi (kept for :meth:`_motion`)."""
+        n, p = len(self.state_names), self._parameters.copy()
+        steer_index = list(self._derivation.parameters).index("delta")
+        if self.rhs_kind == "compiled":
+            compiled = self._compiled = self._compiled or CompiledRHS(self._derivation)
+            evaluate = compiled
+        else:
+            evaluate = self._derivation.full.rhs
+        v_index, r_index = self.state_names.index("v"), self.state_names.index("r")
+
+        def rhs(t, z):
+            p[steer_index] = 0.0 if steer is None else steer.angle(t)
+            y, psi = z[:n], z[n]
+            c, s = np.cos(psi), np.sin(psi)
+            v = y[v_index]
+            pose_rates = (y[r_index], speed * c - v * s, speed * s + v * c)
+            return np.concatenate((evaluate(y, speed, p), pose_rates))
+
+        start = np.concatenate((np.asarray(initial_state, dtype=float), np.zeros(3)))
+        times, states, status, message, calls = self._run_ivp(
+            speed, rhs, start, duration, sample_times, budget_s
+        )
+        self._pose_of_unit0 = states[:, n:]
+        self._steer_angles = np.zeros(len(times)) if steer is None else np.asarray(steer.angle(times))
+        return times, states[:, :n], status, message, calls
+
+    def _run_ivp(self, speed, rhs_of_t, initial_state, duration, sample_times, budget_s):
+        """Integrate ``rhs_of_t(t, y)`` by ``solve_ivp`` (``method``, tolerances) with the divergence
+        events on the common state (the first n_states entries of y; more may follow) and the
+        budget; the ``_run_impl`` return tuple (states with every entry of y)."""
         deadline = time.perf_counter() + budget_s
         calls = {"rhs_evaluations": 0}
         last = [0.0, initial_state]  # the latest (t, y) the integrator tried
@@ -89,7 +127,7 @@ class NativeEngine(Engine):
             if calls["rhs_evaluations"] % 200 == 0 and time.perf_counter() > deadline:
                 raise _BudgetSpent
             last[0], last[1] = t, y
-            return field(y)
+            return rhs_of_t(t, y)
 
         events = [self._jackknife_event(i) for i in self._articulation] + [self._rolling_event(speed)]
         # Terminal events need a sign change: a start already out of range is caught here.
@@ -138,7 +176,7 @@ class NativeEngine(Engine):
             what = JACKKNIFE if kind < len(events) - 1 else ROLLING_BACK
             return times, states, Status.DIVERGED, f"diverged at t = {t_stop:.4f} s: {what}", calls
         if solution.status != 0:
-            if not np.all(np.abs(last[1]) < UNBOUNDED_STATE):
+            if not np.all(np.abs(last[1][: len(self.state_names)]) < UNBOUNDED_STATE):
                 # The step size collapsed because the solution blows up (e.g. a truncated
                 # polynomial model in finite time): a divergence, not an integrator failure.
                 message = (
@@ -244,17 +282,39 @@ class NativeEngine(Engine):
 
         return values
 
+    def _sample_parameters(self, n_samples: int) -> np.ndarray:
+        """(n_samples, n_parameters): p at each sample of the latest run, delta set in a lateral run."""
+        p = np.tile(self._parameters, (n_samples, 1))
+        angles = getattr(self, "_steer_angles", None)
+        if angles is not None and len(angles) == n_samples:
+            p[:, list(self._derivation.parameters).index("delta")] = angles
+        return p
+
     def _outputs(self, speed: float, states: np.ndarray):
-        """Slip, tyre forces and drive force from the generated full equations."""
-        full, p = self._derivation.full, self._parameters
+        """Slip, tyre forces and drive force from the generated full equations (with the run's
+        steer angle at each sample after a lateral run)."""
+        full = self._derivation.full
         n_tyres = len(self.vehicle_tyres())
         if len(states) == 0:
             return np.zeros((0, n_tyres)), np.zeros((0, n_tyres)), np.zeros(0)
-        # The tyre outputs broadcast over a (n_states, n_t) array; the drive force needs u', a
-        # linear solve per sample.
-        tan_slip, force = full.tyre_outputs(states.T, speed, p)
-        drive = np.array([full.drive_force(y, speed, p) for y in states])
+        # The tyre outputs broadcast over a (n_states, n_t) array (p too); the drive force needs
+        # u', a linear solve per sample.
+        p = self._sample_parameters(len(states))
+        tan_slip, force = full.tyre_outputs(states.T, speed, p.T)
+        drive = np.array([full.drive_force(y, speed, q) for y, q in zip(states, p, strict=True)])
         return np.arctan(np.asarray(tan_slip)).T, np.asarray(force).T, drive
+
+    def _motion(self, speed, times, states, steer) -> Motion:
+        """Poses from the integrated (psi, X, Y) of unit 0 and the chain's geometry; lateral
+        accelerations from the states and their derivatives f(y; V, p(delta(t))) by the chain's
+        kinematics (:func:`._chain_motion.chain_motion`)."""
+        p = self._sample_parameters(len(states))
+        full = self._derivation.full
+        rates = np.array([full.rhs(y, speed, q) for y, q in zip(states, p, strict=True)]).reshape(
+            states.shape
+        )
+        angles = np.zeros(len(times)) if steer is None else np.asarray(steer.angle(times), dtype=float)
+        return chain_motion(self.vehicle, speed, states, rates, self._pose_of_unit0[: len(states)], angles)
 
     @staticmethod
     def _jackknife_event(index: int):
@@ -265,11 +325,11 @@ class NativeEngine(Engine):
         return event
 
     def _rolling_event(self, speed: float):
-        full, p = self._derivation.full, self._parameters
+        full, p, n = self._derivation.full, self._parameters, len(self.state_names)
 
         def event(t, y):
             # The slowest wheel's longitudinal velocity [m/s]: > 0 while every wheel rolls forward.
-            velocities = full.wheel_longitudinal_velocities(y, speed, p)
+            velocities = full.wheel_longitudinal_velocities(y[:n], speed, p)
             return float(np.min(velocities)) if np.all(np.isfinite(velocities)) else -1.0
 
         event.terminal = True
@@ -280,6 +340,7 @@ class TruncatedEngine(NativeEngine):
     """The order-3 or order-5 truncated equations, integrated like :class:`NativeEngine`."""
 
     name = "truncated"
+    lateral = False  # the truncated equations are those of the vehicle driven straight ahead
 
     def __init__(
         self, vehicle, *, order: int = 3, method: str = "DOP853", rtol: float = 1e-10, atol: float = 1e-12

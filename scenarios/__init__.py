@@ -19,6 +19,7 @@ from ._static_loads import STANDARD_GRAVITY_M_PER_S2 as STANDARD_GRAVITY_M_PER_S
 from ._static_loads import StaticLoads as StaticLoads
 from ._static_loads import UnitLoads as UnitLoads
 from ._static_loads import static_loads as static_loads
+from ._steer_input import SteerInput as SteerInput
 from ._sweep_labels import SweepLabel as SweepLabel
 from ._sweep_labels import loading_path_segment as loading_path_segment
 from ._sweep_labels import loading_text as loading_text

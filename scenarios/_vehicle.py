@@ -31,6 +31,7 @@ class Axle:
 
     ``static_load_N`` (the axle's total load) is given only on units with three or more
     supports; ``tyre`` overrides the vehicle's default tyre for this axle (None: the default).
+    ``steered``: the file's ``steered = true`` (towing unit only); see :attr:`Vehicle.steered_axles`.
     """
 
     x_m: float
@@ -38,6 +39,7 @@ class Axle:
     tyres: int
     static_load_N: float | None = None
     tyre: TyreSpec | None = None
+    steered: bool = False
 
     @property
     def tyres_per_wheel(self) -> int:
@@ -83,6 +85,13 @@ class Vehicle:
     def axle_tyre(self, unit_index: int, axle_index: int) -> TyreSpec:
         """The tyre fitted to an axle: its own override, else the vehicle's default."""
         return self.units[unit_index].axles[axle_index].tyre or self.tyre
+
+    @property
+    def steered_axles(self) -> tuple[int, ...]:
+        """Indices of the towing unit's axles that the steer angle delta(t) turns: those marked
+        ``steered``, else the first axle (the contract's default)."""
+        marked = tuple(k for k, axle in enumerate(self.units[0].axles) if axle.steered)
+        return marked or (0,)
 
     @property
     def mass_kg(self) -> float:

@@ -169,6 +169,12 @@ def _read_unit(table: TableReader, index: int, count: int) -> Unit | None:
         if not axle_tables:
             table.report("axles", [], "every unit needs at least one axle")
         axles = [_read_axle(a) if a else None for a in axle_tables]
+        if not towing:
+            for a in axle_tables:
+                if a and a.raw("steered") is True:
+                    a.report(
+                        "steered", a.raw("steered"), "only the towing unit's (units[0]) axles are steered"
+                    )
     table.finish()
     loads_ok = True
     if axle_tables and (towing or carries_load is not None):
@@ -197,6 +203,7 @@ def _read_axle(table: TableReader) -> Axle | None:
         table.report("tyres", tyres, "must be a positive even number (two lumped wheels of tyres/2 each)")
         tyres = None
     load = table.number("static_load_N", optional=True, above=0.0)
+    steered = table.boolean("steered", optional=True)
     tyre_table = table.table("tyre", optional=True)
     tyre = _read_tyre(tyre_table) if tyre_table else None
     table.finish()
@@ -204,7 +211,9 @@ def _read_axle(table: TableReader) -> Axle | None:
         return None
     if table.has("static_load_N") and load is None:
         return None
-    return Axle(x_m=x, track_m=track, tyres=tyres, static_load_N=load, tyre=tyre)
+    if table.has("steered") and steered is None:
+        return None
+    return Axle(x_m=x, track_m=track, tyres=tyres, static_load_N=load, tyre=tyre, steered=bool(steered))
 
 
 def _check_load_keys(unit: TableReader, axles: list[TableReader | None], *, support_count: int) -> bool:

@@ -74,7 +74,8 @@ def per_tyre_stiffness(law: dict, fz: float) -> float:
 @dataclass(frozen=True)
 class Wheel:
     """One lumped wheel: axle index, position (x, y) [m] in its unit's frame, load Q [N],
-    stiffness C [N/rad] and friction mu (all n = tyres/2 tyres of the wheel together)."""
+    stiffness C [N/rad] and friction mu (all n = tyres/2 tyres of the wheel together); whether
+    the steer angle turns it (the contract: ``steered`` axles of unit 0, else its first axle)."""
 
     axle: int
     x: float
@@ -82,6 +83,7 @@ class Wheel:
     load: float
     stiffness: float
     mu: float
+    steered: bool = False
 
 
 @dataclass(frozen=True)
@@ -134,7 +136,9 @@ def vehicle_units(document: dict) -> list[Unit]:
     default_tyre = document["tyre"]
     loads = axle_loads(document["units"])
     units = []
-    for unit, unit_loads in zip(document["units"], loads, strict=True):
+    marked = [k for k, axle in enumerate(document["units"][0]["axles"]) if axle.get("steered", False)]
+    steered_axles = set(marked or [0])
+    for index, (unit, unit_loads) in enumerate(zip(document["units"], loads, strict=True)):
         wheels = []
         for k, (axle, axle_load) in enumerate(zip(unit["axles"], unit_loads, strict=True)):
             tyre = axle.get("tyre", default_tyre)
@@ -144,7 +148,8 @@ def vehicle_units(document: dict) -> list[Unit]:
             stiffness = n * per_tyre_stiffness(tyre["cornering_stiffness"], fz)
             mu = tyre["friction"]["mu0"] - tyre["friction"]["mu1_per_N"] * fz
             for side in (1.0, -1.0):
-                wheels.append(Wheel(k, axle["x_m"], side * axle["track_m"] / 2.0, q, stiffness, mu))
+                steered = index == 0 and k in steered_axles
+                wheels.append(Wheel(k, axle["x_m"], side * axle["track_m"] / 2.0, q, stiffness, mu, steered))
         mass, inertia = unit["mass_kg"], unit["yaw_inertia_kg_m2"]
         units.append(Unit(mass, inertia, unit["cm_x_m"], unit.get("rear_hitch_x_m"), tuple(wheels)))
     return units
@@ -158,8 +163,9 @@ def read_units(path: str | Path) -> list[Unit]:
 
 def parameter_dict(units: list[Unit]) -> dict[str, float]:
     """The values under derive/'s parameter names (README "Deriving the equations"): m_i, I_i,
-    c_i, h_i, and per axle k of unit i x_i_k, w_i_k, Q_i_k, C_i_k, mu_i_k (one lumped wheel)."""
-    values: dict[str, float] = {}
+    c_i, h_i, and per axle k of unit i x_i_k, w_i_k, Q_i_k, C_i_k, mu_i_k (one lumped wheel); the
+    steer angle delta = 0 (straight ahead)."""
+    values: dict[str, float] = {"delta": 0.0}
     for i, unit in enumerate(units):
         values |= {f"m_{i}": unit.mass, f"I_{i}": unit.inertia, f"c_{i}": unit.c}
         if unit.h is not None:
@@ -221,10 +227,13 @@ def wheel_velocities(units: list[Unit], speed: float, y) -> np.ndarray:
     return np.stack([np.stack(pair, axis=-1) for pair in out], axis=-2)
 
 
-def newton_euler(units: list[Unit], speed: float, y):
+def newton_euler(units: list[Unit], speed: float, y, steer=0.0):
     """z (..., 5N - 1) of the module docstring at states y (..., 2N); also the tyre forces.
 
-    Returns (z, forces) with forces (..., n_wheels) [N] in unit-by-unit, wheel order.
+    ``steer`` [rad] turns the steered wheels: their slip is the angle of their velocity in the
+    wheel's frame (turned by ``steer`` from the unit's), their force stays along the unit's
+    normal (the contract's small-angle convention). Returns (z, forces) with forces
+    (..., n_wheels) [N] in unit-by-unit, wheel order.
     """
     y = np.asarray(y)
     n = len(units)
@@ -246,6 +255,9 @@ def newton_euler(units: list[Unit], speed: float, y):
         total = moment = zero
         for wheel in unit.wheels:
             longitudinal, lateral = _wheel_velocity(wheel, e[i], nrm[i], rate[i], origin_velocity[i])
+            if wheel.steered:  # the velocity in the wheel's frame, turned by steer
+                c, sn = np.cos(steer), np.sin(steer)
+                longitudinal, lateral = c * longitudinal + sn * lateral, c * lateral - sn * longitudinal
             s = lateral_force(lateral / longitudinal, wheel.load, wheel.stiffness, wheel.mu)
             forces.append(s)
             total = total + s
@@ -292,11 +304,11 @@ def newton_euler(units: list[Unit], speed: float, y):
     return z, np.stack(forces, axis=-1)
 
 
-def state_derivative(units: list[Unit], speed: float, y):
+def state_derivative(units: list[Unit], speed: float, y, steer=0.0):
     """y' (..., 2N) at states y (..., 2N): (dphi, v', r', dphi') from :func:`newton_euler`."""
     y = np.asarray(y)
     n = len(units)
-    z, _ = newton_euler(units, speed, y)
+    z, _ = newton_euler(units, speed, y, steer)
     alpha = z[..., 2 : 3 * n : 3]
     # v = n_0 . v_G0, so v' = n_0 . a_G0 - r (e_0 . v_G0) = a_0y - r V at heading 0.
     v_rate = z[..., 1] - y[..., n] * speed
@@ -350,7 +362,9 @@ def critical_speed(units: list[Unit], speeds) -> float:
     from scipy.optimize import brentq
 
     values = [spectral_abscissa(units, v) for v in speeds]
-    for (v0, s0), (v1, s1) in zip(zip(speeds, values, strict=True), zip(speeds[1:], values[1:], strict=True), strict=False):
+    for (v0, s0), (v1, s1) in zip(
+        zip(speeds, values, strict=True), zip(speeds[1:], values[1:], strict=True), strict=False
+    ):
         if s0 < 0 <= s1:
             return brentq(lambda v: spectral_abscissa(units, v), v0, v1, xtol=1e-12, rtol=1e-15)
     raise ValueError("no loss of stability on the grid")
@@ -428,3 +442,14 @@ def hopf_normal_form(units: list[Unit], speeds) -> NormalForm:
     dv = 1e-4
     slope = (spectral_abscissa(units, speed + dv) - spectral_abscissa(units, speed - dv)) / (2 * dv)
     return NormalForm(speed, float(omega), float(slope), float(c1.real), float(c2.real), q)
+
+
+def mass_centre_lateral_accelerations(units: list[Unit], speed: float, y, steer=0.0):
+    """(..., N) [m/s^2]: each unit's mass-centre acceleration along its own normal n_i, from the
+    Newton-Euler solution (world frame with unit 0 heading along X at the instant)."""
+    y = np.asarray(y)
+    z, _ = newton_euler(units, speed, y, steer)
+    e, nrm, _, _ = _kinematics(units, speed, y)
+    return np.stack(
+        [z[..., 3 * i] * nrm[i][0] + z[..., 3 * i + 1] * nrm[i][1] for i in range(len(units))], axis=-1
+    )

@@ -45,8 +45,11 @@ def test_coefficients_equal_taylor_coefficients_of_full_f(stem, order, derived, 
         V = rng.uniform(10.0, 35.0)
         z = rng.normal(size=n)
         # rho: states of ~0.02 (rad, m/s, rad/s) keep K tan(alpha) well inside the tyre
-        # series' radius of convergence (K ~ 5-11, so |K tan alpha| <~ 0.3).
-        rho = 0.02
+        # series' radius of convergence (K ~ 5-11, so |K tan alpha| <~ 0.3) at 25 m/s and up;
+        # tan(alpha) ~ (lateral velocity) / V, so below 25 m/s the circle shrinks with V (at
+        # 11.7 m/s a circle of 0.02 enclosed atan's branch point K tan(alpha) = +-i on the
+        # A-double: g_1 off by 50 while exact at 0.01).
+        rho = 0.02 * min(1.0, V / 25.0)
         g, bound = taylor_coefficients(lambda y, V=V, p=p: derivation.full.rhs(y, V, p), z, rho, order)
         for k in range(order + 1):
             ours = degree_part(derivation, z, k, V, p)
