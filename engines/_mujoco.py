@@ -7,6 +7,20 @@ forces as the callback below inside ``mj_step``: runs are MuJoCo stepping alone,
 (:meth:`MujocoEngine.run_many`). The callback (``forces="compiled"`` or ``"python"``) is the
 reference the plugin is tested against; the rest of this docstring describes it.
 
+Lateral runs (``run(..., steer=SteerInput, motion=True)``; the plugin only: the callback variants
+have ``lateral = False`` and refuse them with a message saying so). The model is the engine's own
+with the steer table as a custom numeric element (:func:`vehicle_mjcf`'s ``steer``; the plugin
+evaluates delta(t) at each RK4 stage's time, see :mod:`._mujoco_plugin`), run by the same
+``mujoco.rollout`` path as :meth:`MujocoEngine.run_many`. The motion (:meth:`MujocoEngine._motion`)
+comes from MuJoCo's bodies at the sampled states, each set with its time and ``mj_forward`` then
+``mj_rnePostConstraint``: mass-centre positions ``xipos``, headings from ``xmat``, accelerations by
+``mj_objectAcceleration`` at each body's mass centre and origin, along the unit's y axis (an axle
+centre's from its body's origin and yaw acceleration: rigid-body kinematics, as MuJoCo does for a
+site; no sites are added, so the model is the engine's usual one). The run records its model and
+its rollout (times, qpos, qvel) under its states array, so that :meth:`MujocoEngine._outputs` and
+``_motion``, which the base class calls with that very array, evaluate the steered model at the
+samples' times: the steered wheels' slip is alpha - delta there, as in the run.
+
 Model (generated from the vehicle by :func:`vehicle_mjcf`; nothing is written per vehicle)::
 
     world -> unit 0 (slide x, slide y, hinge z, all at its mass centre)
@@ -88,28 +102,32 @@ import ctypes
 import math
 import threading
 import time
+import weakref
 import xml.etree.ElementTree as ElementTree
 from collections.abc import Callable, Iterator
 
 import mujoco
 import numpy as np
 from combistab.derive import CompilationError, cached_shared_library, default_cache_dir
-from combistab.scenarios import lumped_wheels
+from combistab.scenarios import SteerInput, lumped_wheels
 
-from ._engine import JACKKNIFE, JACKKNIFE_RAD, NON_FINITE, ROLLING_BACK, Engine, Status
+from ._engine import JACKKNIFE, JACKKNIFE_RAD, NON_FINITE, ROLLING_BACK, Engine, Motion, Status
 from ._mujoco_plugin import (
     INSTANCE_NAME,
     PLUGIN_NAME,
     STATE_FIELDS,
+    STEER_NUMERIC,
     PluginWheel,
     load_plugin,
     plugin_config,
+    steer_table,
 )
-from ._mujoco_rollout import initial_full_state, rollout_runs
+from ._mujoco_rollout import RolloutRun, initial_full_state, rollout_runs
 from ._tyre import TyreModel, tyre_model
 
 _SIDE_NAMES = {1: "L", -1: "R"}
 _BODY = mujoco.mjtObj.mjOBJ_BODY
+_XBODY = mujoco.mjtObj.mjOBJ_XBODY
 
 
 def _site_name(vehicle, wheel) -> str:
@@ -123,6 +141,7 @@ def vehicle_mjcf(
     step_s: float = 0.01,
     plugin: dict[str, str] | None = None,
     keyframe: tuple[list[float], list[float]] | None = None,
+    steer=None,
 ) -> str:
     """The MJCF text of ``vehicle``: one body per unit, nested along the chain.
 
@@ -134,9 +153,17 @@ def vehicle_mjcf(
     ``plugin``: the attributes of a ``combistab.tyres`` instance (:func:`plugin_config`); the
     model then carries the tyres and the drive itself: the instance, a site ``<unit 0>.drive`` at
     unit 0's origin and the actuator ``drive`` (the plugin's drive force along unit 0's x axis).
-    ``keyframe``: (qpos, qvel) of keyframe 0, ``start``.
+    ``keyframe``: (qpos, qvel) of keyframe 0, ``start``. ``steer``: a
+    :class:`~combistab.scenarios.SteerInput` whose table (:func:`~._mujoco_plugin.steer_table`) the
+    model carries as the custom numeric :data:`~._mujoco_plugin.STEER_NUMERIC` (``plugin`` must
+    then name it: :meth:`MujocoEngine.plugin_attributes` with ``steer=True``).
     """
     root = ElementTree.Element("mujoco", model=vehicle.name)
+    if steer is not None:
+        table = steer_table(steer)
+        custom = ElementTree.SubElement(root, "custom")
+        data = " ".join(repr(float(v)) for v in table)
+        ElementTree.SubElement(custom, "numeric", name=STEER_NUMERIC, size=str(len(table)), data=data)
     if plugin is not None:
         extension = ElementTree.SubElement(root, "extension")
         declared = ElementTree.SubElement(extension, "plugin", plugin=PLUGIN_NAME)
@@ -336,6 +363,14 @@ class _Probe:
         self.error: BaseException | None = None
 
 
+class _LateralRun:
+    """What a lateral run leaves for ``_outputs`` and ``_motion``: its model, its
+    :class:`RolloutRun` (times, qpos, qvel at the samples) and its steer input (or None)."""
+
+    def __init__(self, model: mujoco.MjModel, run: RolloutRun, steer):
+        self.model, self.run, self.steer = model, run, steer
+
+
 class MujocoEngine(Engine):
     """The vehicle as a MuJoCo model, integrated by MuJoCo's RK4 (see the module docstring).
 
@@ -361,6 +396,8 @@ class MujocoEngine(Engine):
     ----------
     plugin_library : Path or None
         The ``combistab.tyres`` library the model uses (None without the plugin).
+    lateral : bool
+        True with the plugin (steer input and motion, :meth:`run`'s ``steer`` and ``motion``).
     mjcf : str
         The generated MJCF text. ``model`` : the compiled ``mujoco.MjModel`` (built once;
         ``opt.timestep`` is set per sample interval of a run).
@@ -370,6 +407,9 @@ class MujocoEngine(Engine):
 
     FORCES = ("plugin", "compiled", "python")
     """The implementations of the tyre and drive forces (see ``forces``)."""
+
+    lateral = True
+    """With the plugin (the default); an engine with a callback sets False (see :meth:`run`)."""
 
     def __init__(
         self, vehicle, *, step_s: float = 0.01, baumgarte_per_s: float | None = None, forces: str = "plugin"
@@ -396,7 +436,9 @@ class MujocoEngine(Engine):
         if names != self.vehicle_tyres():
             missing = sorted(set(self.vehicle_tyres()) - set(names))
             raise ValueError(f"every axle needs a positive static load; no lumped wheel for {missing}")
-        self.runs_in_parallel = forces == "plugin"
+        self.runs_in_parallel = self.lateral = forces == "plugin"
+        # Per lateral run, what _outputs and _motion need, under id(states) (see the module docstring).
+        self._lateral_runs: dict[int, tuple[weakref.ref, _LateralRun]] = {}
         self.plugin_library = load_plugin() if forces == "plugin" else None
         # Each run sets its own speed in the plugin state; the attribute (1 m/s) is the default.
         plugin = self.plugin_attributes(1.0) if forces == "plugin" else None
@@ -415,8 +457,22 @@ class MujocoEngine(Engine):
         self._hinges = self._hinge_dofs()
         self._compiled_kernel = self._build_kernel() if forces == "compiled" else None
 
-    def plugin_attributes(self, speed_mps: float) -> dict[str, str]:
-        """The ``combistab.tyres`` instance's attributes for this vehicle at ``speed_mps``."""
+    def run(self, speed, initial_state, duration, *, steer=None, motion: bool = False, **options):
+        """:meth:`Engine.run`; a steer input or the motion needs ``forces="plugin"`` (said here, as
+        the base class cannot say why)."""
+        if (steer is not None or motion) and not self.lateral:
+            raise ValueError(
+                f"the mujoco engine takes a steer input and gives the motion with forces='plugin' only, "
+                f"not with forces={self.forces!r} (its callback has no steer input)"
+            )
+        return super().run(speed, initial_state, duration, steer=steer, motion=motion, **options)
+
+    def plugin_attributes(self, speed_mps: float, *, steer: bool = False) -> dict[str, str]:
+        """The ``combistab.tyres`` instance's attributes for this vehicle at ``speed_mps``: its
+        wheels, the steered ones flagged (the wheels of the towing unit's
+        :attr:`~combistab.scenarios.Vehicle.steered_axles`); ``steer``: the model carries a steer
+        table."""
+        steered_axles = set(self.vehicle.steered_axles)
         wheels = [
             PluginWheel(
                 body=self.vehicle.units[w.unit_index].name,
@@ -426,10 +482,23 @@ class MujocoEngine(Engine):
                 load_N=w.load_N,
                 cornering_stiffness_N_per_rad=w.cornering_stiffness_N_per_rad,
                 mu=w.mu,
+                steered=w.unit_index == 0 and w.axle_index in steered_axles,
             )
             for w in lumped_wheels(self.vehicle)
         ]
-        return plugin_config(wheels, speed_mps, self.baumgarte_per_s)
+        return plugin_config(wheels, speed_mps, self.baumgarte_per_s, steer=steer)
+
+    def lateral_model(self, steer) -> mujoco.MjModel:
+        """The model a run with ``steer`` steps: the engine's own for None (straight ahead), else
+        one compiled with the steer table (a fresh model per call: runs may go on in parallel)."""
+        if steer is None:
+            return self.model
+        # The table's checks in Python first (a SteerInput made directly skips them), for the
+        # message; the plugin's init checks it again.
+        steer = SteerInput.from_knots(steer.name, steer.step_s, steer.angles_rad, steer.rates_rad_per_s)
+        plugin = self.plugin_attributes(1.0, steer=True)
+        text = vehicle_mjcf(self.vehicle, step_s=self.step_s, plugin=plugin, steer=steer)
+        return mujoco.MjModel.from_xml_string(text)
 
     def initial_qpos_qvel(self, speed: float, state) -> tuple[list[float], list[float]]:
         """(qpos, qvel) of the common ``state`` at x = y = psi = 0 (see :meth:`_set_state`)."""
@@ -629,20 +698,48 @@ class MujocoEngine(Engine):
 
     def _run_many_impl(self, speeds, initial_states, duration, sample_times, budget_s):
         """The cases as one ``mujoco.rollout`` batch on all cores (:mod:`._mujoco_rollout`)."""
-        data = mujoco.MjData(self.model)
+        return [raw for raw, _ in self._rollout(self.model, speeds, initial_states, sample_times, budget_s)]
+
+    def _rollout(
+        self, model, speeds, initial_states, sample_times, budget_s
+    ) -> list[tuple[tuple, RolloutRun]]:
+        """Per case, (the ``_run_impl`` return tuple, its :class:`RolloutRun`) of ``model`` (the
+        engine's, or a :meth:`lateral_model`) by one ``mujoco.rollout`` batch."""
+        data = mujoco.MjData(model)
         cases = np.array(
             [
-                initial_full_state(self.model, data, *self.initial_qpos_qvel(v, x), v)
+                initial_full_state(model, data, *self.initial_qpos_qvel(v, x), v)
                 for v, x in zip(speeds, initial_states, strict=True)
             ]
         )
-        runs = rollout_runs(self.model, cases, sample_times, self.step_s, budget_s, n_angles=self._n_angles)
-        raws = []
+        runs = rollout_runs(model, cases, sample_times, self.step_s, budget_s, n_angles=self._n_angles)
+        results = []
         for x, run in zip(initial_states, runs, strict=True):
             states = self._common_states(run.qpos, run.qvel)
             states[0] = x  # the initial state exactly as given
-            raws.append((run.t, states, run.status, run.message, run.cost))
-        return raws
+            results.append(((run.t, states, run.status, run.message, run.cost), run))
+        return results
+
+    def _run_lateral_impl(self, speed, initial_state, duration, sample_times, budget_s, steer):
+        """:meth:`_run_impl` of :meth:`lateral_model` (the same rollout path), recording what
+        ``_outputs`` and ``_motion`` need under the returned states array."""
+        model = self.lateral_model(steer)
+        ((raw, run),) = self._rollout(model, [speed], [initial_state], sample_times, budget_s)
+        states = raw[1]
+        for key in [k for k, (ref, _) in self._lateral_runs.items() if ref() is None]:
+            self._lateral_runs.pop(key, None)
+        self._lateral_runs[id(states)] = (weakref.ref(states), _LateralRun(model, run, steer))
+        return raw
+
+    def _lateral_run(self, states: np.ndarray, *, keep: bool = True) -> _LateralRun | None:
+        """The record of the lateral run that returned ``states`` (that very array), else None;
+        ``keep=False`` drops it."""
+        entry = self._lateral_runs.get(id(states))
+        if entry is None or entry[0]() is not states:
+            return None
+        if not keep:
+            self._lateral_runs.pop(id(states), None)
+        return entry[1]
 
     def _common_states(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
         """(n_t, n_states) common states from qpos (n_t, nq), qvel (n_t, nv); v = e_y . p0'."""
@@ -727,27 +824,35 @@ class MujocoEngine(Engine):
 
     def _outputs(self, speed: float, states: np.ndarray):
         if self.forces == "plugin":
-            return self._plugin_outputs(speed, states)
+            record = self._lateral_run(states)
+            if record is None:
+                return self._plugin_outputs(speed, states)
+            return self._plugin_outputs(speed, states, record.model, record.run.t)
         return self._callback_outputs(speed, states)
 
-    def _plugin_outputs(self, speed: float, states: np.ndarray):
+    def _plugin_outputs(self, speed: float, states: np.ndarray, model=None, times=None):
         """Slip angles [rad], tyre forces [N] and drive force [N] as the plugin computes them.
 
         Each state is set at psi = 0 with u0 = V and the plugin's speed correction zero, and
         ``mj_forward`` runs; the plugin state holds the evaluation's tan(slip), forces and drive
-        force. Rows from a state outside the model's range on are NaN. Shapes as the callback's.
+        force. ``model`` (default the engine's) and ``times`` (n_t,) [s]: a lateral run's model
+        and sample times, so that its steered wheels' slip is alpha - delta(t). Rows from a state
+        outside the model's range on are NaN. Shapes as the callback's.
         """
+        model = self.model if model is None else model
         n_tyres = len(self._wheels)
         slips, forces = np.zeros((len(states), n_tyres)), np.zeros((len(states), n_tyres))
         drive = np.zeros(len(states))
-        data = mujoco.MjData(self.model)
+        data = mujoco.MjData(model)
         first = len(STATE_FIELDS)
         trouble, drive_at = STATE_FIELDS.index("trouble"), STATE_FIELDS.index("drive")
         for j, state in enumerate(states):
-            mujoco.mj_resetData(self.model, data)
+            mujoco.mj_resetData(model, data)
             self._set_state(data, speed, state)
             data.plugin_state[STATE_FIELDS.index("speed")] = speed
-            mujoco.mj_forward(self.model, data)
+            if times is not None:
+                data.time = times[j]
+            mujoco.mj_forward(model, data)
             plugin = data.plugin_state
             if plugin[trouble] != 0:
                 slips[j:], forces[j:], drive[j:] = np.nan, np.nan, np.nan
@@ -780,3 +885,69 @@ class MujocoEngine(Engine):
                     break
                 slips[j], forces[j], drive[j] = probe.tan_slip, probe.tyre_force, probe.drive_force
         return np.arctan(slips), forces, drive
+
+    def _motion(self, speed: float, times: np.ndarray, states: np.ndarray, steer) -> Motion:
+        """The :class:`Motion` from MuJoCo's bodies at the lateral run's samples.
+
+        Each sample's qpos, qvel (x, y, psi as integrated from the origin) is set with its time,
+        the plugin's speed V and no speed correction (u0' = 0 exactly), then ``mj_forward`` (the
+        plugin's tyre and drive forces at delta(t)) and ``mj_rnePostConstraint`` (the bodies'
+        accelerations). Poses: ``xipos`` (x, y) and the heading atan2 of ``xmat``'s first column,
+        continued from psi (unit 0) and from the unit ahead (the others; |phi| < 90 degrees);
+        accelerations: ``mj_objectAcceleration`` at the mass centre (mjOBJ_BODY) along the unit's
+        y axis, and at the axle centre (x_m, 0) that at the body's origin (mjOBJ_XBODY) plus the
+        yaw acceleration times x_m (the point's y acceleration relative to the origin: the
+        centripetal part -r^2 x_m lies along x). Rows from a state outside the model's range on
+        are NaN.
+        """
+        record = self._lateral_run(states, keep=False)
+        if record is None:
+            raise RuntimeError("_motion needs the states of this engine's lateral run (a bug of the caller)")
+        model, run = record.model, record.run
+        units = self.vehicle.units
+        n_t, n_units = len(times), len(units)
+        axles = [(i, axle.x_m) for i, unit in enumerate(units) for axle in unit.axles]
+        headings = np.full((n_t, n_units), np.nan)
+        poses = np.full((n_t, n_units, 3), np.nan)
+        cm_lateral = np.full((n_t, n_units), np.nan)
+        axle_lateral = np.full((n_t, len(axles)), np.nan)
+        data, acceleration = mujoco.MjData(model), np.zeros(6)
+        speed_at, trouble = STATE_FIELDS.index("speed"), STATE_FIELDS.index("trouble")
+        bodies = self._body_ids
+        origin_lateral, yaw_acceleration = np.zeros(n_units), np.zeros(n_units)
+        for j in range(n_t):
+            mujoco.mj_resetData(model, data)
+            data.qpos[:], data.qvel[:] = run.qpos[j], run.qvel[j]
+            data.time = times[j]
+            data.plugin_state[speed_at] = speed
+            mujoco.mj_forward(model, data)
+            if data.plugin_state[trouble] != 0:
+                break
+            mujoco.mj_rnePostConstraint(model, data)
+            for i, body in enumerate(bodies):
+                rotation = data.xmat[body]  # row-major: column j is (R[j], R[3 + j], R[6 + j])
+                headings[j, i] = math.atan2(rotation[3], rotation[0])
+                poses[j, i, :2] = data.xipos[body, :2]
+                mujoco.mj_objectAcceleration(model, data, _BODY, body, acceleration, 0)
+                cm_lateral[j, i] = acceleration[3:] @ rotation[1::3]
+                mujoco.mj_objectAcceleration(model, data, _XBODY, body, acceleration, 0)
+                origin_lateral[i], yaw_acceleration[i] = acceleration[3:] @ rotation[1::3], acceleration[2]
+            for a, (i, x_m) in enumerate(axles):
+                axle_lateral[j, a] = origin_lateral[i] + yaw_acceleration[i] * x_m
+        # Headings continued: unit 0's from its joint psi, each other's from the unit ahead.
+        previous = run.qpos[:n_t, 2]
+        for i in range(n_units):
+            poses[:, i, 2] = previous + _wrapped(headings[:, i] - previous)
+            previous = poses[:, i, 2]
+        angles = np.zeros(n_t) if steer is None else np.asarray(steer.angle(times), dtype=float).reshape(n_t)
+        return Motion(
+            poses=poses,
+            cm_lateral_acceleration=cm_lateral,
+            axle_lateral_acceleration=axle_lateral,
+            steer_angle=angles,
+        )
+
+
+def _wrapped(angles: np.ndarray) -> np.ndarray:
+    """``angles`` [rad] into [-pi, pi)."""
+    return (angles + np.pi) % (2 * np.pi) - np.pi

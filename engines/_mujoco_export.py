@@ -12,6 +12,10 @@ then reproduces ``combistab simulate --engine mujoco``::
     mujoco.mj_resetDataKeyframe(model, data, 0)
     mujoco.mj_step(model, data)  # 0.01 s per step, the tyre and drive forces inside
 
+With ``steer`` (a :class:`~combistab.scenarios.SteerInput`) the model carries its table and the
+plugin turns the steered wheels by delta(d->time) (time 0 at the keyframe), as the engine's
+lateral runs do.
+
 The library links the ``libmujoco`` of the wheel it was built with (by its soname, so any
 installation of the same MuJoCo version serves).
 """
@@ -24,7 +28,7 @@ import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass
 from pathlib import Path
 
-from combistab.scenarios import lumped_wheels
+from combistab.scenarios import SteerInput, lumped_wheels
 
 from ._mujoco import MujocoEngine, vehicle_mjcf
 
@@ -110,22 +114,26 @@ def _add_display_geoms(root: ElementTree.Element, vehicle) -> None:
 
 
 def export_mujoco(
-    vehicle, speed_mps: float, initial_state, out_dir: str | Path, *, step_s: float = 0.01
+    vehicle, speed_mps: float, initial_state, out_dir: str | Path, *, step_s: float = 0.01, steer=None
 ) -> ExportedModel:
     """Write the vehicle at ``speed_mps`` from the common ``initial_state`` (n_states,) into ``out_dir``.
 
     ``step_s``: the model's RK4 step [s] (the engine's default). The speed is the plugin
     instance's ``speed`` attribute; keyframe 0 (``start``) has x = y = psi = 0 and the state's
-    articulation angles, lateral velocity and rates.
+    articulation angles, lateral velocity and rates. ``steer``: a
+    :class:`~combistab.scenarios.SteerInput` the model is driven by (None: straight ahead).
     """
     engine = MujocoEngine(vehicle, step_s=step_s)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    if steer is not None:  # checked as the engine's lateral runs check it
+        steer = SteerInput.from_knots(steer.name, steer.step_s, steer.angles_rad, steer.rates_rad_per_s)
     text = vehicle_mjcf(
         vehicle,
         step_s=engine.step_s,
-        plugin=engine.plugin_attributes(speed_mps),
+        plugin=engine.plugin_attributes(speed_mps, steer=steer is not None),
         keyframe=engine.initial_qpos_qvel(speed_mps, initial_state),
+        steer=steer,
     )
     root = ElementTree.fromstring(text)
     _add_display_geoms(root, vehicle)

@@ -13,6 +13,19 @@ shared), so the plugin evaluates the very expression that ``derive/`` and the ot
 The library is compiled by ``$CC`` (default ``gcc``) against the headers and ``libmujoco`` of the
 installed ``mujoco`` wheel and kept as ``<cache>/mujoco/combistab_tyres-<digest>.so``, the digest
 covering the source and the wheel's library path (so another MuJoCo version builds its own).
+
+Steer input (lateral runs): the instance's ``steered`` attribute flags each wheel (from the
+vehicle's :attr:`~combistab.scenarios.Vehicle.steered_axles`, in every model), and a model
+driven by a :class:`~combistab.scenarios.SteerInput` also carries its table as the custom
+``<numeric>`` element :data:`STEER_NUMERIC` (:func:`steer_table`), named by the instance's ``steer``
+attribute. The plugin copies and checks the table in its ``init`` and evaluates delta(t) at
+``d->time`` in every evaluation: MuJoCo's RK4 sets ``d->time`` to each stage's own time (t, t + h/2,
+t + h/2, t + h; checked on mujoco 4.2.0 and tested), so no stage sees a held value. Why a numeric
+element rather than a config attribute: MuJoCo parses it into doubles of the model
+(``model.numeric_data``; the printed ``repr`` round-trips exactly), the plugin reads it without
+parsing text of its own, and the same MJCF serves an exported model. A steered run compiles its
+own model (7 ms for a 20 s table of 4001 knots); ``init`` copies the table into the plugin data of
+each ``MjData``, so threads share nothing mutable.
 """
 
 from __future__ import annotations
@@ -23,6 +36,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
+import numpy as np
 from combistab.derive import CompilationError, cached_shared_library, default_cache_dir
 
 from ._tyre import TYRE_MODELS
@@ -33,11 +47,15 @@ PLUGIN_NAME = "combistab.tyres"
 INSTANCE_NAME = "tyres"
 """The name of the plugin instance in the generated MJCF."""
 
-STATE_FIELDS = ("speed", "rate", "trouble", "trouble_time", "drive", "drift", "residual")
+STATE_FIELDS = ("speed", "rate", "trouble", "trouble_time", "drive", "drift", "residual", "steer")
 """The plugin state's leading entries (then tan(slip) per wheel, then each wheel's force [N]):
 V [m/s], the held speed correction a [m/s^2], the first trouble's code (0 none, 1 a wheel rolls
 back, 2 a non-finite force) and time [s], the last drive force D [N], the last step's drift of
-u0 - V before the projection and what was left after it [m/s]."""
+u0 - V before the projection and what was left after it [m/s], the last evaluation's steer
+angle delta [rad] (0 without a table). A steered wheel's tan(slip) is tan(alpha - delta)."""
+
+STEER_NUMERIC = "combistab.steer"
+"""The name of the custom ``<numeric>`` element holding a model's steer table (:func:`steer_table`)."""
 
 TROUBLE_ROLLING_BACK, TROUBLE_NON_FINITE = 1, 2
 
@@ -94,7 +112,15 @@ def _compile_flags() -> tuple[str, ...]:
     """Include the wheel's headers (``<mujoco/mujoco.h>``), link its libmujoco by path with an rpath
     to its folder, so that the plugin registers into the very library the bindings use."""
     library = _mujoco_library()
-    return ("-I", str(Path(mujoco.HEADERS_DIR).parent), str(library), f"-Wl,-rpath,{library.parent}")
+    # No fused multiply-adds (the default on targets that have them): the steer table's cubic is
+    # then evaluated with SteerInput.angle's rounding.
+    return (
+        "-ffp-contract=off",
+        "-I",
+        str(Path(mujoco.HEADERS_DIR).parent),
+        str(library),
+        f"-Wl,-rpath,{library.parent}",
+    )
 
 
 def plugin_library(cache_dir: Path | None = None) -> Path:
@@ -161,7 +187,8 @@ class PluginConflictError(RuntimeError):
 
 @dataclass(frozen=True)
 class PluginWheel:
-    """One lumped wheel as the plugin's ``wheels`` attribute lists it (lengths m, N, N/rad)."""
+    """One lumped wheel as the plugin's ``wheels`` attribute lists it (lengths m, N, N/rad), and
+    whether the steer angle turns it (the ``steered`` attribute)."""
 
     body: str
     law: str
@@ -170,19 +197,49 @@ class PluginWheel:
     load_N: float
     cornering_stiffness_N_per_rad: float
     mu: float
+    steered: bool = False
 
     def tokens(self) -> str:
         values = (self.x_m, self.y_m, self.load_N, self.cornering_stiffness_N_per_rad, self.mu)
         return " ".join([self.body, self.law, *(repr(float(v)) for v in values)])
 
 
-def plugin_config(wheels: list[PluginWheel], speed_mps: float, baumgarte_per_s: float) -> dict[str, str]:
-    """The instance's attributes (MJCF ``<config key=... value=.../>``), in the plugin's units."""
-    return {
+def plugin_config(
+    wheels: list[PluginWheel], speed_mps: float, baumgarte_per_s: float, *, steer: bool = False
+) -> dict[str, str]:
+    """The instance's attributes (MJCF ``<config key=... value=.../>``), in the plugin's units;
+    ``steer``: the model carries a steer table (the numeric :data:`STEER_NUMERIC`)."""
+    config = {
         "wheels": "  ".join(w.tokens() for w in wheels),
         "speed": repr(float(speed_mps)),
         "baumgarte": repr(float(baumgarte_per_s)),
+        "steered": " ".join("1" if w.steered else "0" for w in wheels),
     }
+    if steer:
+        config["steer"] = STEER_NUMERIC
+    return config
+
+
+def steer_table(steer) -> np.ndarray:
+    """(1 + 2 n,) the numbers of the :data:`STEER_NUMERIC` element for a
+    :class:`~combistab.scenarios.SteerInput`: h [s], the n knot angles [rad], the n rates [rad/s]."""
+    return np.concatenate(([steer.step_s], steer.angles_rad, steer.rates_rad_per_s)).astype(float)
+
+
+def steer_angle_function(library: Path, steer):
+    """t [s] -> delta [rad]: the plugin library's own evaluation of ``steer``'s table (for tests)."""
+    function = ctypes.CDLL(str(library)).combistab_steer_angle
+    function.restype = ctypes.c_double
+    function.argtypes = [ctypes.POINTER(ctypes.c_double), ctypes.c_int, ctypes.c_double, ctypes.c_double]
+    table = np.ascontiguousarray(np.concatenate((steer.angles_rad, steer.rates_rad_per_s)), dtype=float)
+    pointer = table.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+    n, h = len(steer.angles_rad), steer.step_s
+
+    def angle(t: float) -> float:
+        return function(pointer, n, h, float(t))
+
+    angle.table = table  # keeps the buffer alive with the function
+    return angle
 
 
 def lateral_force_function(library: Path, law: str):

@@ -10,14 +10,27 @@
  *              its position in the body frame, static load, cornering stiffness, friction)
  *   speed      the forward speed V of the towing body's origin, kept constant
  *   baumgarte  the rate beta [1/s] at which a drift of that speed is removed
+ *   steered    (optional) one token per wheel, 1 for a steered wheel, 0 for the others; absent:
+ *              none is steered
+ *   steer      (optional) the name of a custom <numeric> element holding the steer table of
+ *              delta(t) [rad] (scenarios/_steer_input.py): h [s], then the n >= 2 knot angles
+ *              delta_k [rad], then the n knot rates delta'_k [rad/s] (size 1 + 2 n), knots at
+ *              t_k = k h, the last angle 0; absent: straight ahead. init copies and checks it and
+ *              refuses a malformed one (a line on MuJoCo's warning channel says what is wrong).
  * The instance is referenced by one actuator with a site transmission at the towing body's origin
  * along its x axis (gear 1 0 0 0 0 0): its force is the drive force D.
  *
  * Each evaluation of the equations (every RK4 stage):
  *   passive stage   each wheel's velocity in its body frame (mj_objectVelocity at the body origin:
- *                   (u - r y, v + r x)), tan(slip) = lateral / longitudinal, the law's lateral
+ *                   (u_x, u_y) = (u - r y, v + r x)), tan(slip) = u_y / u_x, the law's lateral
  *                   force S along the body's y axis; per body, the wheels' force and yaw moment
- *                   into qfrc_passive by mj_applyFT (MuJoCo's own J^T).
+ *                   into qfrc_passive by mj_applyFT (MuJoCo's own J^T). A steered wheel's slip is
+ *                   alpha - delta(t), tan(alpha - delta) = (u_y cos d - u_x sin d) / (u_x cos d +
+ *                   u_y sin d), its force still along the body's y axis (the small-angle convention
+ *                   of the steer input); delta(t) is the table's cubic Hermite interpolant at
+ *                   d->time, which MuJoCo's RK4 sets to each stage's own time (t, t + h/2, t + h/2,
+ *                   t + h; checked on mujoco 4.2.0), so the stages see the input at their times.
+ *                   The rolling-back check stays on u_x.
  *   actuator stage  the drive force that holds the towing body's forward speed u0 exactly:
  *                   u0' = g . qacc + v0 r0 = a, qacc = M^-1 (f - c + g D), so
  *                   D = (a - v0 r0 - g . M^-1 (f - c)) / (g . M^-1 g), with g the generalized
@@ -63,17 +76,32 @@ enum {
   STATE_DRIVE,         /* the last evaluation's drive force D [N] */
   STATE_DRIFT,         /* u0 - V [m/s] the last step left, before the projection */
   STATE_RESIDUAL,      /* u0 - V [m/s] after the projection */
+  STATE_STEER,         /* the last evaluation's steer angle delta [rad] (0 without a table) */
   STATE_WHEELS
 };
 
 enum { TROUBLE_ROLLING_BACK = 1, TROUBLE_NON_FINITE = 2 };
 
-static const char* const attributes[] = {"wheels", "speed", "baumgarte"};
+static const char* const attributes[] = {"wheels", "speed", "baumgarte", "steered", "steer"};
 
 typedef struct {
-  int body, law;
+  int body, law, steered;
   double x, y, load, stiffness, mu;
 } Wheel;
+
+/* delta(t) [rad] as scenarios/_steer_input.py's SteerInput.angle, operation for operation (the
+ * same rounding): the cubic Hermite interpolant of the knots (angles[k], rates[k]) at t_k = k h,
+ * 0 outside [0, h (n - 1)]. */
+static double steer_angle(const double* angles, const double* rates, int n, double h, double t) {
+  if (!(t >= 0.0 && t <= h * (double)(n - 1))) return 0.0;
+  double position = t / h, floor_position = floor(position);
+  int k = floor_position < 0.0 ? 0 : (floor_position > n - 2 ? n - 2 : (int)floor_position);
+  double s = position - (double)k;
+  double a0 = angles[k], a1 = angles[k + 1], m0 = rates[k] * h, m1 = rates[k + 1] * h;
+  double s2 = s * s, s3 = s * s * s;
+  return (2.0 * s3 - 3.0 * s2 + 1.0) * a0 + (s3 - 2.0 * s2 + s) * m0 + (-2.0 * s3 + 3.0 * s2) * a1 +
+         (s3 - s2) * m1;
+}
 
 typedef struct {
   int nwheel;
@@ -82,6 +110,9 @@ typedef struct {
   int drive_output;   /* the drive actuator's address in actuator_force */
   double baumgarte;
   int trouble_now;    /* set by this evaluation's passive stage */
+  int nknot;          /* the steer table's knots (0: no table, straight ahead) */
+  double steer_step;  /* its h [s] */
+  double* steer;      /* its angles (nknot), then its rates (nknot): init's checked copy */
 } Tyres;
 
 /* The number of whitespace-separated tokens of text. */
@@ -146,9 +177,64 @@ static int fail(Tyres* tyres, const char* what) {
   mju_warning("%s: %s", PLUGIN_NAME, what);
   if (tyres) {
     free(tyres->wheel);
+    free(tyres->steer);
     free(tyres);
   }
   return -1;
+}
+
+/* An optional attribute: NULL when absent or empty. */
+static const char* optional_config(const mjModel* m, int instance, const char* name) {
+  const char* text = mj_getPluginConfig(m, instance, name);
+  return (text && count_tokens(text) > 0) ? text : NULL;
+}
+
+/* The 'steered' flags into the wheels; NULL, or what is wrong. */
+static const char* read_steered(const mjModel* m, int instance, Tyres* tyres) {
+  const char* text = optional_config(m, instance, "steered");
+  if (!text) return NULL;
+  if (count_tokens(text) != tyres->nwheel) {
+    return "attribute 'steered' needs one token per wheel of 'wheels' (1 steered, 0 not)";
+  }
+  const char* c = text;
+  for (int k = 0; k < tyres->nwheel; k++) {
+    while (*c == ' ' || *c == '\t' || *c == '\n' || *c == '\r') c++;
+    int flag = *c == '1' ? 1 : (*c == '0' ? 0 : -1);
+    c++;
+    if (flag < 0 || !(*c == '\0' || *c == ' ' || *c == '\t' || *c == '\n' || *c == '\r')) {
+      return "attribute 'steered' must be tokens 0 or 1, one per wheel";
+    }
+    tyres->wheel[k].steered = flag;
+  }
+  return NULL;
+}
+
+/* The steer table named by 'steer', checked and copied; NULL, or what is wrong. */
+static const char* read_steer_table(const mjModel* m, int instance, Tyres* tyres) {
+  const char* name = optional_config(m, instance, "steer");
+  if (!name) return NULL;
+  int id = mj_name2id(m, mjOBJ_NUMERIC, name);
+  if (id < 0) return "attribute 'steer' names no custom <numeric> element of the model";
+  int size = m->numeric_size[id];
+  const mjtNum* data = m->numeric_data + m->numeric_adr[id];
+  if (size < 5 || size % 2 != 1) {
+    return "the steer table must be h, then n >= 2 angles, then n rates (an odd size >= 5)";
+  }
+  for (int i = 0; i < size; i++) {
+    if (!isfinite(data[i])) return "the steer table's numbers must be finite";
+  }
+  int n = (size - 1) / 2;
+  if (!(data[0] > 0.0)) return "the steer table's step h (its first number) must be > 0 s";
+  if (data[n] != 0.0) return "the steer table must end straight ahead (its last angle 0)";
+  int steered = 0;
+  for (int k = 0; k < tyres->nwheel; k++) steered += tyres->wheel[k].steered;
+  if (!steered) return "a steer table needs steered wheels (attribute 'steered')";
+  tyres->steer = (double*)malloc(2 * n * sizeof(double));
+  if (!tyres->steer) return "out of memory";
+  memcpy(tyres->steer, data + 1, 2 * n * sizeof(double));
+  tyres->steer_step = data[0];
+  tyres->nknot = n;
+  return NULL;
 }
 
 static int init(const mjModel* m, mjData* d, int instance) {
@@ -203,6 +289,9 @@ static int init(const mjModel* m, mjData* d, int instance) {
     }
   }
   free(text);
+  const char* steer_problem = read_steered(m, instance, tyres);
+  if (!steer_problem) steer_problem = read_steer_table(m, instance, tyres);
+  if (steer_problem) return fail(tyres, steer_problem);
   tyres->drive_output = -1;
   for (int i = 0; i < m->nu; i++) {
     if (m->actuator_plugin[i] == instance) {
@@ -234,6 +323,7 @@ static void destroy(mjData* d, int instance) {
   Tyres* tyres = (Tyres*)d->plugin_data[instance];
   if (tyres) {
     free(tyres->wheel);
+    free(tyres->steer);
     free(tyres);
   }
   d->plugin_data[instance] = 0;
@@ -249,6 +339,11 @@ static void record_trouble(mjtNum* state, int code, double time) {
 /* Passive stage: the wheels' lateral forces into qfrc_passive (none when a wheel is in trouble). */
 static void tyre_forces(const mjModel* m, mjData* d, Tyres* tyres, mjtNum* state) {
   int nv = m->nv, n = tyres->nwheel, trouble = 0;
+  double delta = tyres->nknot ? steer_angle(tyres->steer, tyres->steer + tyres->nknot, tyres->nknot,
+                                            tyres->steer_step, d->time)
+                              : 0.0;
+  double cos_delta = cos(delta), sin_delta = sin(delta);
+  state[STATE_STEER] = delta;
   mj_markStack(d);
   mjtNum* f = mj_stackAllocNum(d, nv);
   mju_zero(f, nv);
@@ -264,7 +359,12 @@ static void tyre_forces(const mjModel* m, mjData* d, Tyres* tyres, mjtNum* state
         trouble = longitudinal <= 0.0 ? TROUBLE_ROLLING_BACK : TROUBLE_NON_FINITE;
         break;
       }
-      double t = (v + r * w->x) / longitudinal;
+      /* tan(alpha - delta) of a steered wheel; without steer (delta = 0) the same branch as before
+       * the steer input, so a model without a table steps bit-identically. */
+      double t = (w->steered && delta != 0.0)
+                     ? ((v + r * w->x) * cos_delta - longitudinal * sin_delta) /
+                           (longitudinal * cos_delta + (v + r * w->x) * sin_delta)
+                     : (v + r * w->x) / longitudinal;
       double s = law_functions[w->law](t, w->load, w->stiffness, w->mu);
       if (!isfinite(s)) {
         trouble = TROUBLE_NON_FINITE;
@@ -357,6 +457,11 @@ static void advance(const mjModel* m, mjData* d, int instance) {
 /* For tests and tools: the law `law` (an index of law_names) at one slip; NaN for a bad index. */
 double combistab_lateral_force(int law, double tan_slip, double load, double stiffness, double mu) {
   return (law >= 0 && law < N_LAWS) ? law_functions[law](tan_slip, load, stiffness, mu) : NAN;
+}
+
+/* For tests and tools: the plugin's own delta(t) [rad] of a table (angles, then rates: 2 n). */
+double combistab_steer_angle(const double* table, int n, double h, double t) {
+  return (n >= 2 && h > 0.0) ? steer_angle(table, table + n, n, h, t) : NAN;
 }
 
 mjPLUGIN_LIB_INIT(combistab_tyres) {
