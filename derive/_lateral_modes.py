@@ -128,3 +128,15 @@ def vehicle_modal_analysis(
     critical = critical_speed(system.linear, speed_range_mps=speed_range_mps)
     zero_damping = critical.speed_mps if critical.instability == "flutter" else None
     return modal_analysis(system.linear, speed_mps, len(vehicle.units), zero_damping)
+
+
+def least_damping_ratios(vehicle, speeds_mps) -> np.ndarray:
+    """(n_speeds,): the least damping ratio of any oscillatory mode of A(V) at each speed [m/s]
+    (NaN where A(V) has no complex pair), for curves over speed."""
+    derivation = derive(vehicle, order=3)
+    system = TruncatedSystem(derivation, vehicle_parameter_vector(derivation, vehicle))
+    out = []
+    for speed in np.asarray(speeds_mps, dtype=float):
+        modes = lateral_modes(system.linear(float(speed)), len(vehicle.units))
+        out.append(modes[0].damping_ratio if modes else np.nan)
+    return np.array(out)

@@ -158,8 +158,9 @@ def verdicts_markdown(verdicts) -> list[str]:
     return lines + [""]
 
 
-def report_markdown(results, plots: list[str], verdicts=()) -> str:
-    """The report's text; ``plots`` are PNG file names beside it; ``verdicts`` its cross-checks."""
+def report_markdown(results, plots: list[str], verdicts=(), sections=()) -> str:
+    """The report's text; ``plots`` are PNG file names beside it; ``verdicts`` its cross-checks;
+    ``sections`` further lines (other studies' sections) before the failed runs and the plots."""
     sweep = results.sweep
     lines = [f"# {results.name}", ""]
     if results.description:
@@ -515,6 +516,7 @@ def report_markdown(results, plots: list[str], verdicts=()) -> str:
             ],
             rows,
         )
+    lines += list(sections)
     failed = [r for r in results.runs if r.status == "failed"]
     if failed:
         lines += ["## Failed runs (retried when the batch runs again)", ""]

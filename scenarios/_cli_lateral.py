@@ -1,12 +1,11 @@
-"""``combistab lateral``: the lateral modes at one speed (damping ratio, frequency, shape per unit)
-and the zero-damping speed, as the linear model predicts them.
+"""``combistab lateral``: the ISO 14791 / PBS lateral measures at one speed, predicted by the linear
+model and measured in the engines (:mod:`._lateral_study`): the lateral modes (damping ratio,
+frequency, shape per unit), the zero-damping speed, peak-ratio yaw damping after a pulse steer,
+rearward amplification in a single sine steer (and the frequency response beside it), and
+high-speed transient offtracking in a lane change.
 
 Register with :func:`add_lateral_parser` on the CLI's subparsers. Exit codes are the CLI's: 0
-when the analysis ran, 2 for invalid input (a bad vehicle file, speed or speed range).
-
-This is the linear side of ISO 14791 / performance-based-standard yaw damping; the measured
-(peak-ratio) damping after a pulse steer, rearward amplification and offtracking need a steering
-input in the engines, which the vehicle format and the engines do not have yet.
+when the analysis ran, 2 for invalid input (a bad vehicle file, speed, speed range or engine).
 """
 
 from __future__ import annotations
@@ -16,15 +15,15 @@ import argparse
 from ._cli_arguments import finite_number, speed_range_option
 from ._cli_batch import EXIT_OK
 from ._json_output import json_text
+from ._problems import InvalidInputError
 from ._vehicle_file import load_vehicle
+
+LATERAL_ENGINES = ("native", "exudyn", "mujoco")
+"""The engines ``--engines`` may name (those with a steer input), the default all of them."""
 
 MAX_SPEED_MPS = 1000.0
 """The highest ``--speed`` [m/s] taken (3600 km/h): A(V) is finite far beyond, but no road
 vehicle's modes are asked for there."""
-
-PBS_YAW_DAMPING_MIN = 0.15
-"""PBS level for yaw damping at 100 km/h (``../shared/lateral-measures.md``); the standard
-measures it by peak ratio after a pulse steer, not from eigenvalues."""
 
 
 def add_lateral_parser(commands) -> argparse.ArgumentParser:
@@ -42,63 +41,129 @@ def add_lateral_parser(commands) -> argparse.ArgumentParser:
         metavar="LOW:HIGH",
         help="speeds searched for the zero-damping speed V_c, m/s (default 1:60)",
     )
+    lateral.add_argument(
+        "--engines",
+        default=",".join(LATERAL_ENGINES),
+        metavar="LIST",
+        help=f"engines that measure (comma-separated, default {','.join(LATERAL_ENGINES)}; 'none' for the "
+        "linear predictions alone)",
+    )
     lateral.add_argument("--json", action="store_true", help="print the JSON document")
     lateral.set_defaults(run=run_lateral)
     return lateral
 
 
-def lateral_document(vehicle, analysis) -> dict:
-    """The JSON document of ``combistab lateral``."""
-    names = [unit.name for unit in vehicle.units]
-    return {
-        "vehicle": vehicle.name,
-        "speed_mps": analysis.speed_mps,
-        "modes": [mode.document(names) for mode in analysis.modes],
-        "damping_ratio_min": analysis.damping_ratio_min,
-        "zero_damping_speed_mps": analysis.zero_damping_speed_mps,
-    }
-
-
-def lateral_lines(vehicle, analysis, speed_range: tuple[float, float]) -> list[str]:
-    """The human-readable report of ``combistab lateral``."""
-    speed = analysis.speed_mps
-    lines = [f"{vehicle.name} at {speed:g} m/s ({3.6 * speed:.1f} km/h), linear model:"]
-    if not analysis.modes:
+def _modes_lines(vehicle, document: dict, speed_range) -> list[str]:
+    lines = []
+    if not document["modes"]:
         lines.append("  no oscillatory mode (every eigenvalue of A(V) is real)")
     else:
         lines.append("  mode  frequency [Hz]  damping ratio  yaw-rate shape per unit (magnitude, phase)")
-        for k, mode in enumerate(analysis.modes, start=1):
+        for k, mode in enumerate(document["modes"], start=1):
             shape = ", ".join(
-                f"{unit.name} {magnitude:.3f} {phase:+.0f} deg"
-                for unit, (magnitude, phase) in zip(vehicle.units, mode.shape, strict=True)
+                f"{s['unit']} {s['yaw_rate_magnitude']:.3f} {s['phase_deg']:+.0f} deg" for s in mode["shape"]
             )
-            lines.append(f"  {k:4d}  {mode.frequency_hz:14.4f}  {mode.damping_ratio:13.4f}  {shape}")
-        lines.append(f"  least damping ratio: {analysis.damping_ratio_min:.4f}")
+            lines.append(f"  {k:4d}  {mode['frequency_hz']:14.4f}  {mode['damping_ratio']:13.4f}  {shape}")
+        lines.append(f"  least damping ratio: {document['damping_ratio_min']:.4f}")
     low, high = speed_range
-    if analysis.zero_damping_speed_mps is None:
+    zero = document["zero_damping_speed_mps"]
+    if zero is None:
         lines.append(f"  zero-damping speed: none between {low:g} and {high:g} m/s (no flutter there)")
     else:
-        lines.append(
-            f"  zero-damping speed (V_c): {analysis.zero_damping_speed_mps:.6f} m/s "
-            f"({3.6 * analysis.zero_damping_speed_mps:.1f} km/h)"
-        )
-    lines += [
-        f"  PBS asks for yaw damping >= {PBS_YAW_DAMPING_MIN:g} at 100 km/h, measured by peak ratio after a",
-        "  pulse steer: not simulated yet; with close modes it can be a third lower than the damping above",
-    ]
+        lines.append(f"  zero-damping speed (V_c): {zero:.6f} m/s ({3.6 * zero:.1f} km/h)")
     return lines
 
 
+def lateral_lines(vehicle, document: dict, speed_range: tuple[float, float]) -> list[str]:
+    """The human-readable report of ``combistab lateral``."""
+    speed = document["speed_mps"]
+    lines = [f"{vehicle.name} at {speed:g} m/s ({3.6 * speed:.1f} km/h)", "linear model:"]
+    lines += _modes_lines(vehicle, document, speed_range)
+    sources = list(document["yaw_damping"])
+    width = max(len(name) for name in sources)
+
+    def row(name, text):
+        return f"  {name:<{width}}  {text}"
+
+    manoeuvres = document["manoeuvres"]
+    lines.append(f"yaw damping, peak ratio of each unit's yaw rate ({manoeuvres['pulse']['name']}):")
+    for name in sources:
+        measured = document["yaw_damping"][name]
+        if measured is None:
+            lines.append(row(name, "no result (the run did not complete; see --json runs)"))
+            continue
+        units = ", ".join(f"{unit} {value:.4f}" for unit, value in measured["per_unit"].items())
+        lines.append(row(name, f"{measured['damping_ratio']:.4f}  (per unit: {units})"))
+    lines.append(
+        "  the eigenvalue damping above and the peak ratio differ where several modes respond together"
+    )
+    ra, ra_yaw = document["rearward_amplification"], document["rearward_amplification_yaw_rate"]
+    lines.append(
+        f"rearward amplification ({manoeuvres['single_sine']['name']}): lateral acceleration, yaw rate"
+    )
+    for name in sources:
+        value, yaw = ra[name], ra_yaw[name]
+        lines.append(row(name, "no result" if value is None else f"{value:.4f}  {yaw:.4f}"))
+    frequencies, gains = (
+        document["frequency_response"]["frequency_hz"],
+        document["frequency_response"]["gain_ratio"],
+    )
+    k = max(range(len(gains)), key=gains.__getitem__)
+    lines.append(
+        f"  steady-state gain ratio (linear): largest {gains[k]:.4f} at {frequencies[k]:.2f} Hz over "
+        f"{frequencies[0]:g}-{frequencies[-1]:g} Hz"
+    )
+    lines.append(f"high-speed transient offtracking [m] ({manoeuvres['lane_change']['name']}):")
+    for name in sources:
+        value = document["offtracking_m"][name]
+        lines.append(row(name, "no result" if value is None else f"{value:.4f}"))
+    agreement = document["agreement"]
+    if agreement["yaw_damping"] is not None:
+        worst = max(v for v in agreement.values() if v is not None)
+        lines.append(f"engines agree to {worst:.2g} (largest relative difference of any measure)")
+    pbs = document["pbs"]
+    damping = pbs["yaw_damping"]
+    verdict = "passes" if damping["passes"] else "fails"
+    lines.append(
+        f"PBS ({pbs['from']}): yaw damping {damping['value']:.3f} {verdict} >= {damping['limit']:g} "
+        f"({damping['note']})"
+    )
+    off = pbs["offtracking"]
+    level = "no level" if off["level"] is None else f"level {off['level']}"
+    lines.append(f"PBS ({pbs['from']}): offtracking {off['value_m']:.3f} m: {level} ({off['note']})")
+    lines.append(f"PBS: rearward amplification {pbs['rearward_amplification']}")
+    return lines
+
+
+def engine_names(text: str) -> list[str]:
+    """The ``--engines`` list (InvalidInputError naming a name that is not a lateral engine)."""
+    if text.strip() == "none":
+        return []
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    unknown = [name for name in names if name not in LATERAL_ENGINES]
+    if unknown or not names:
+        raise InvalidInputError(
+            f"--engines {text}: must be a comma-separated list of {', '.join(LATERAL_ENGINES)}, or none"
+        )
+    return list(dict.fromkeys(names))
+
+
 def run_lateral(args: argparse.Namespace) -> int:
-    from combistab.derive import vehicle_modal_analysis
+    # imported here, not for a cycle: they load SymPy and the engines, which every other
+    # command's start-up would pay for
+    from combistab.engines import make_engine
+
+    from ._lateral_study import lateral_study
 
     speed = finite_number("--speed", args.speed, unit="m/s", above=0.0)
     finite_number("--speed", speed, unit="m/s", at_most=MAX_SPEED_MPS, why="far beyond any road vehicle")
     speed_range = speed_range_option(args.speed_range)
+    names = engine_names(args.engines)
     vehicle = load_vehicle(args.file)
-    analysis = vehicle_modal_analysis(vehicle, speed, speed_range_mps=speed_range)
+    engines = [make_engine(name, vehicle) for name in names]
+    document = lateral_study(vehicle, speed, engines=engines, speed_range_mps=speed_range).document
     if args.json:
-        print(json_text(lateral_document(vehicle, analysis)))
+        print(json_text(document))
     else:
-        print("\n".join(lateral_lines(vehicle, analysis, speed_range)))
+        print("\n".join(lateral_lines(vehicle, document, speed_range)))
     return EXIT_OK

@@ -336,6 +336,36 @@ def _generalized_hopf_of_file(path: Path, p: dict[str, Any]) -> tuple[str, dict,
     return "completed", document, {}
 
 
+LATERAL_CURVE_SAMPLES = 61
+"""Speeds at which a lateral run samples the least eigenvalue damping, for the report's curve."""
+
+_STATUS_RANK = ("completed", "diverged", "timeout", "failed")
+"""Run statuses from best to worst: a lateral run is as good as its worst engine run."""
+
+
+def _lateral(spec, vehicle) -> tuple[str, dict, dict]:
+    """The ISO 14791 / PBS measures at one speed, every engine of the study in this run (so that
+    each measure is compared between engines on the same steer input)."""
+    from combistab.engines import make_engine
+
+    from ._lateral_study import Manoeuvres, lateral_study
+
+    p = spec["parameters"]
+    engines = [make_engine(name, vehicle) for name in p["engines"]]
+    study = lateral_study(
+        vehicle,
+        p["speed_mps"],
+        engines=engines,
+        manoeuvres=Manoeuvres().scaled(p["amplitude_scale"]),
+        speed_range_mps=tuple(p["speed_range_mps"]),
+        budget_s=p["budget_s"],
+        damping_curve_speeds_mps=np.linspace(*p["curve_range_mps"], LATERAL_CURVE_SAMPLES),
+    )
+    statuses = [run["status"] for runs in study.document["runs"].values() for run in runs]
+    status = max(statuses, key=_STATUS_RANK.index, default="completed")
+    return status, study.document, study.arrays
+
+
 EXECUTORS = {
     "predict": _predict,
     "simulate": _simulate,
@@ -343,6 +373,7 @@ EXECUTORS = {
     "fig5": _fig5,
     "cycles": _cycles,
     "generalized_hopf": _generalized_hopf,
+    "lateral": _lateral,
 }
 
 

@@ -12,6 +12,8 @@ onset      loading value x engine                                       onset sp
 fig5       loading value x engine x lambda                              threshold, 3 cases
 cycles     loading value                                                AUTO-07p branch
 gen. Hopf  the whole [vary] range (table ``generalized_hopf``)            d_0 predicted, AUTO
+lateral    loading value x speed (every engine in one run)              ISO 14791 / PBS
+                                                                        measures
 ========== ============================================================ =====================
 
 Every problem of a file is reported at once, as ``file: key.path: value: rule`` (the vehicle
@@ -34,7 +36,7 @@ from ._problems import InputFileError, InvalidInputError, Problem
 from ._sweep_labels import SweepLabel
 from ._table_reader import TableReader, read_toml_file
 
-STUDIES = ("predict", "simulate", "onset", "fig5", "cycles", "generalized_hopf")
+STUDIES = ("predict", "simulate", "onset", "fig5", "cycles", "generalized_hopf", "lateral")
 """The study tables a scenario may have, in the order their runs are listed."""
 
 
@@ -48,6 +50,17 @@ def engine_names() -> tuple[str, ...]:
 PREDICT_SPEED_RANGE_MPS = (1.0, 60.0)
 """Where V_c is looked for [m/s] unless ``[predict] speed_range_mps`` says otherwise (also the
 range of the V_c that ``[simulate] speeds_relative_to_critical_mps`` are relative to)."""
+
+LATERAL_ENGINES = ("native", "exudyn", "mujoco")
+"""The engines with a steer input, which a ``[lateral]`` study may name (all by default)."""
+
+LATERAL_SPEEDS_MPS = (88 / 3.6, 100 / 3.6)
+"""The standards' own speeds [m/s], the ``[lateral]`` default: 88 km/h (rearward amplification)
+and 100 km/h (yaw damping, high-speed transient offtracking)."""
+
+LATERAL_SPEED_RANGE_MPS = (1.0, 150.0)
+"""Where a ``[lateral]`` study looks for the zero-damping speed [m/s] by default: wider than
+[predict]'s, since a vehicle that passes PBS has V_c far above 100 km/h."""
 
 STATE_PREFIXES = ("phi_", "dphi_")
 STATE_NAMES_FIXED = ("v", "r")
@@ -220,6 +233,14 @@ class Scenario:
             study = self.studies.get("cycles")
             if study is not None:
                 add("cycles", {"loading": loading, **study}, load_label)
+            study = self.studies.get("lateral")
+            if study is not None:
+                speeds = study["speeds_mps"]
+                curve = [0.75 * min(speeds), 1.25 * max(speeds)]
+                for speed in speeds:
+                    parameters = {"loading": loading, **study, "speed_mps": speed, "curve_range_mps": curve}
+                    del parameters["speeds_mps"]
+                    add("lateral", parameters, [*load_label, f"V={_label_number(speed)}"])
         study = self.studies.get("generalized_hopf")
         if study is not None and self.vary_key:
             parameters = {"loading": {}, "key": self.vary_key, "values": list(self.vary_values), **study}
@@ -439,6 +460,32 @@ def _read_study(name: str, reader: TableReader) -> tuple[dict[str, Any], bool]:
         study["start"] = reader.number("start", optional=True)
         auto = reader.boolean("auto", optional=True)
         study["auto"] = True if auto is None else auto
+    elif name == "lateral":
+        engines = reader.array("engines", optional=True)
+        if engines is None and not reader.has("engines"):
+            engines = list(LATERAL_ENGINES)
+        if not engines or any(e not in LATERAL_ENGINES for e in engines) or len(set(engines)) != len(engines):
+            reader.report(
+                "engines",
+                reader.raw("engines"),
+                "must be a non-empty array of distinct engines with a steer input: "
+                + ", ".join(LATERAL_ENGINES),
+            )
+        study["engines"] = list(engines or [])
+        speeds = _list_or_range(reader, "speeds_mps", "speed_range", above=0.0, required=False)
+        study["speeds_mps"] = speeds or list(LATERAL_SPEEDS_MPS)
+        for k, speed in enumerate(study["speeds_mps"]):
+            if speed > 100.0:
+                reader.report(f"speeds_mps[{k}]", speed, "must be at most 100 m/s (360 km/h)")
+        scale = reader.number("amplitude_scale", optional=True, above=0.0, why="it scales the manoeuvres")
+        if scale is not None and scale > 2.0:
+            reader.report("amplitude_scale", scale, "must be at most 2 (0.3 g at the steered axle)")
+        study["amplitude_scale"] = scale or 1.0
+        speed_range = _number_list(reader, "speed_range_mps", above=0.0)
+        if speed_range is not None and (len(speed_range) != 2 or not speed_range[0] < speed_range[1]):
+            reader.report("speed_range_mps", speed_range, "must be [low, high] with low < high")
+        study["speed_range_mps"] = speed_range or list(LATERAL_SPEED_RANGE_MPS)
+        study["budget_s"] = reader.number("budget_s", optional=True, above=0.0) or 600.0
     elif name == "cycles":
         speed_range = _number_list(reader, "speed_range_mps", above=0.0)
         if speed_range is not None and (len(speed_range) != 2 or not speed_range[0] < speed_range[1]):

@@ -15,6 +15,7 @@ from combistab.scenarios import (
     bundled_vehicle,
     bundled_vehicles,
     load_vehicle,
+    lumped_wheels,
     static_loads,
 )
 
@@ -22,13 +23,14 @@ FORMAT_DOC = Path(__file__).resolve().parents[2] / "shared" / "vehicle-format.md
 
 
 def test_bundled_files_are_listed_and_valid():
-    assert sorted(bundled_vehicles()) == ["a_double", "a_triple", "tractor_semitrailer"]
+    assert sorted(bundled_vehicles()) == ["a_double", "a_triple", "nordic_a_double", "tractor_semitrailer"]
     assert DEFAULT_VEHICLE == "tractor_semitrailer"
     for path in bundled_vehicles().values():
         load_vehicle(path)
     with pytest.raises(
         ValueError,
-        match=r"Invalid bundled vehicle 'x'\. Valid names: \['a_double', 'a_triple', 'tractor_semitrailer'\]",
+        match=r"Invalid bundled vehicle 'x'\. Valid names: \['a_double', 'a_triple', 'nordic_a_double', "
+        r"'tractor_semitrailer'\]",
     ):
         bundled_vehicle("x")
 
@@ -192,3 +194,28 @@ def test_a_triple_bundled_loading_is_unstable_at_road_speeds():
     speed = im.critical_speed(units, list(np.arange(5.0, 65.0, 5.0)))
     # 20 to 30 m/s (72 to 108 km/h): the speeds a road train is driven at on a highway.
     assert 20.0 < speed < 30.0
+
+
+def test_the_pbs_a_double_is_openpbs_adouble6x4():
+    # performance-based-standards/OpenPBS, OpenPBS/Parameters/Variants/Adouble6x4.mo: masses,
+    # I = 1e5 * {0.2991, 5.7348, 0.0728, 5.5145}, positions from each unit's first axle (L, X, A, B)
+    v = load_vehicle(bundled_vehicle("nordic_a_double"))
+    assert [u.mass_kg for u in v.units] == [9841.0, 33101.0, 3200.0, 33800.0]
+    assert [u.yaw_inertia_kg_m2 for u in v.units] == pytest.approx([29910.0, 573480.0, 7280.0, 551450.0])
+    tractor, semi1, dolly, semi2 = v.units
+    first = tractor.axles[0].x_m
+    # X = -1.3647 (mass centre behind the first axle), L = 0, -3.0, -4.37, B = -3.4
+    assert [a.x_m - first for a in tractor.axles] == pytest.approx([0.0, -3.0, -4.37], abs=1e-12)
+    assert tractor.rear_hitch_x_m - first == pytest.approx(-3.4, abs=1e-12) and first == 1.3647
+    for unit, (x_cg, a_front, b_rear) in zip(
+        (semi1, dolly, semi2), ((2.0656, 6.4, -4.0), (0.0609, 3.9, -0.65), (1.7499, 6.4, None)), strict=True
+    ):
+        axle1 = unit.axles[0].x_m  # the unit's first axle, a_front behind its front coupling
+        assert axle1 == pytest.approx(-a_front, abs=1e-12)
+        assert unit.cm_x_m - axle1 == pytest.approx(x_cg, abs=1e-12)
+        if b_rear is not None:
+            assert unit.rear_hitch_x_m - axle1 == pytest.approx(b_rear, abs=1e-12)
+    assert v.steered_axles == (0,)
+    # C = 5.5 Fz per axle (OpenPBS's cornering coefficient Cc)
+    for wheel in lumped_wheels(v):
+        assert wheel.cornering_stiffness_N_per_rad == pytest.approx(5.5 * wheel.load_N, rel=1e-12)

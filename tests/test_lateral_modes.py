@@ -104,17 +104,17 @@ def test_the_lateral_command_prints_the_modes_and_its_json_the_documented_keys()
     import json
 
     file = str(bundled_vehicle("a_double"))
-    done = _cli("lateral", file, "--speed", "22.22", "--json")
+    done = _cli("lateral", file, "--speed", "22.22", "--engines", "none", "--json")
     assert done.returncode == 0, done.stderr
     document = json.loads(done.stdout)
-    assert set(document) == {"vehicle", "speed_mps", "modes", "damping_ratio_min", "zero_damping_speed_mps"}
+    assert {"vehicle", "speed_mps", "modes", "damping_ratio_min", "zero_damping_speed_mps"} <= set(document)
     expected = vehicle_modal_analysis(load_vehicle(file), 22.22)
     assert document["damping_ratio_min"] == expected.damping_ratio_min
     assert document["zero_damping_speed_mps"] == expected.zero_damping_speed_mps
     first = document["modes"][0]
     assert set(first) == {"frequency_hz", "damping_ratio", "eigenvalue", "shape"}
     assert [s["unit"] for s in first["shape"]] == ["tractor", "semitrailer1", "dolly", "semitrailer2"]
-    text = _cli("lateral", file, "--speed", "22.22")
+    text = _cli("lateral", file, "--speed", "22.22", "--engines", "none")
     assert text.returncode == 0 and "least damping ratio: 0.0668" in text.stdout
     assert "zero-damping speed (V_c): 25.804639 m/s" in text.stdout
     bad = _cli("lateral", file, "--speed", "0")

@@ -1,0 +1,242 @@
+"""The report of a ``[lateral]`` study: the ISO 14791 / PBS measures, predicted against measured.
+
+Plots (PNG, beside report.md): the damping ratio over speed (the least eigenvalue damping as a
+curve, the peak-ratio damping of the linear model and of each engine as points, V_c and the PBS
+level marked), rearward amplification over frequency (the linear steady-state gain ratio per
+speed, the single-sine peak ratios at its frequency as points) and the lane-change paths (the
+steered and the last axle, per speed). The markdown section tabulates every measure per speed,
+states the PBS levels the model can decide, and says why eigenvalue and peak-ratio damping differ.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from combistab.scenarios import loading_text
+
+from ._markdown import _table
+from ._plots import ENGINE_COLOURS, _figure, _save
+
+LINEAR_COLOUR = "black"
+PBS_YAW_DAMPING_MIN = 0.15
+MAX_PATH_PANELS = 6
+"""Lane-change panels drawn at most (the speeds nearest 100 km/h first); the table has every speed."""
+
+
+def _completed(results):
+    """Lateral runs with a document (completed, or with some engine's run not completed)."""
+    return [r for r in results.of("lateral") if r.document.get("yaw_damping")]
+
+
+def _loading_words(run, sweep) -> str:
+    """The run's loading in words, "" without one."""
+    text = loading_text(run, sweep)
+    return "" if text in ("", "-") else text
+
+
+def _sources(run) -> list[str]:
+    return [name for name in run.document["yaw_damping"] if name != "linear"]
+
+
+def _by_loading(runs):
+    groups: dict[tuple, list] = {}
+    for run in runs:
+        groups.setdefault(tuple(sorted((run.parameters.get("loading") or {}).items())), []).append(run)
+    return [sorted(group, key=lambda r: r.document["speed_mps"]) for group in groups.values()]
+
+
+def damping_over_speed(results, path: Path) -> Path | None:
+    """Damping ratio over speed: predicted (curve, linear peak ratio) and measured (engines)."""
+    runs = _completed(results)
+    if not runs:
+        return None
+    plt, figure, axes = _figure(size=(8.0, 5.0))
+    ax = axes[0][0]
+    zero_damping = []
+    for group in _by_loading(runs):
+        label = _loading_words(group[0], results.sweep)
+        suffix = f" ({label})" if label else ""
+        arrays = group[0].arrays()
+        if "damping_curve_speed_mps" in arrays:
+            ax.plot(
+                3.6 * arrays["damping_curve_speed_mps"],
+                arrays["damping_curve_ratio"],
+                color=LINEAR_COLOUR,
+                label="least eigenvalue damping (linear)" + suffix,
+            )
+        speeds = np.array([3.6 * r.document["speed_mps"] for r in group])
+        linear = [r.document["yaw_damping"]["linear"]["damping_ratio"] for r in group]
+        ax.plot(
+            speeds, linear, "o", mfc="none", color=LINEAR_COLOUR, label="peak ratio, linear model" + suffix
+        )
+        for engine in _sources(group[0]):
+            values = [(r.document["yaw_damping"].get(engine) or {}).get("damping_ratio") for r in group]
+            shown = [(v, s) for v, s in zip(values, speeds, strict=True) if v is not None]
+            if shown:
+                ax.plot(
+                    [s for _, s in shown],
+                    [v for v, _ in shown],
+                    "x",
+                    color=ENGINE_COLOURS.get(engine, "tab:red"),
+                    label=f"peak ratio, {engine}" + suffix,
+                )
+        zero = group[0].document.get("zero_damping_speed_mps")
+        if zero is not None:
+            zero_damping.append(zero)
+    low, high = ax.get_xlim()
+    for zero in zero_damping:
+        if low <= 3.6 * zero <= high:
+            ax.axvline(3.6 * zero, color="tab:red", linestyle=":", label="zero-damping speed V_c")
+    ax.axhline(PBS_YAW_DAMPING_MIN, color="tab:gray", linestyle="--", label="PBS level (at 100 km/h)")
+    title = "Yaw damping: eigenvalues vs PBS peak ratio after a pulse steer"
+    off = [z for z in zero_damping if not low <= 3.6 * z <= high]
+    if off:
+        title += "\n" + ", ".join(f"V_c = {3.6 * z:.0f} km/h" for z in off) + " (beyond the plot)"
+    ax.set(xlabel="speed [km/h]", ylabel="damping ratio", title=title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    return _save(plt, figure, path)
+
+
+def rearward_amplification(results, path: Path) -> Path | None:
+    """Rearward amplification: linear gain ratio over frequency, single-sine peak ratios as points."""
+    runs = _completed(results)
+    if not runs:
+        return None
+    plt, figure, axes = _figure(size=(8.0, 5.0))
+    ax = axes[0][0]
+    colours = plt.get_cmap("viridis")(np.linspace(0.0, 0.9, len(runs)))
+    for run, colour in zip(runs, colours, strict=True):
+        document = run.document
+        speed = f"{3.6 * document['speed_mps']:.0f} km/h"
+        label = _loading_words(run, results.sweep)
+        speed += f", {label}" if label else ""
+        response = document["frequency_response"]
+        ax.plot(
+            response["frequency_hz"],
+            response["gain_ratio"],
+            color=colour,
+            label=f"steady-state gain ratio, {speed}",
+        )
+        ra = document["rearward_amplification"]
+        frequency = ra["frequency_hz"]
+        ax.plot([frequency], [ra["linear"]], "o", mfc="none", color=colour)
+        for engine in _sources(run):
+            if ra.get(engine) is not None:
+                ax.plot([frequency], [ra[engine]], "x", color=ENGINE_COLOURS.get(engine, "tab:red"))
+    ax.plot(
+        [], [], "o", mfc="none", color=LINEAR_COLOUR, label="single sine, linear model (transient peak ratio)"
+    )
+    for engine in _sources(runs[0]):
+        ax.plot([], [], "x", color=ENGINE_COLOURS.get(engine, "tab:red"), label=f"single sine, {engine}")
+    ax.set(
+        xlabel="steer frequency [Hz]",
+        ylabel="rearmost unit / steered axle lateral acceleration",
+        title="Rearward amplification (the transient peak ratio is not the steady-state gain)",
+    )
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    return _save(plt, figure, path)
+
+
+def lane_change_paths(results, path: Path) -> Path | None:
+    """The lane change: the steered and the last axle's lateral position over time, per speed."""
+    runs = _completed(results)
+    if not runs:
+        return None
+    runs = sorted(runs, key=lambda r: abs(r.document["speed_mps"] - 100 / 3.6))[:MAX_PATH_PANELS]
+    runs = sorted(runs, key=lambda r: r.document["speed_mps"])
+    columns = min(3, len(runs))
+    rows = (len(runs) + columns - 1) // columns
+    plt, figure, axes = _figure(rows, columns, size=(4.2 * columns, 3.4 * rows))
+    for k, run in enumerate(runs):
+        ax = axes[k // columns][k % columns]
+        arrays = run.arrays()
+        t = arrays.get("lane_t_s")
+        if t is None:
+            continue
+        for source in ["linear", *_sources(run)]:
+            if f"{source}_lane_last_y_m" not in arrays:
+                continue
+            colour = LINEAR_COLOUR if source == "linear" else ENGINE_COLOURS.get(source, "tab:red")
+            ax.plot(t, arrays[f"{source}_lane_steered_y_m"], "--", color=colour, linewidth=0.8)
+            ax.plot(t, arrays[f"{source}_lane_last_y_m"], color=colour, linewidth=1.0, label=source)
+        off = run.document["offtracking_m"]
+        title = f"{3.6 * run.document['speed_mps']:.0f} km/h: offtracking " + ", ".join(
+            f"{name} {value:.2f} m" for name, value in off.items() if value is not None
+        )
+        ax.set_title(title, fontsize=8)
+        ax.set(xlabel="t [s]", ylabel="lateral position [m]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, title="last axle (solid), steered axle (dashed)", title_fontsize=7)
+    for k in range(len(runs), rows * columns):
+        axes[k // columns][k % columns].axis("off")
+    return _save(plt, figure, path)
+
+
+LATERAL_PLOTS = {
+    "lateral_damping.png": damping_over_speed,
+    "lateral_rearward_amplification.png": rearward_amplification,
+    "lateral_lane_change.png": lane_change_paths,
+}
+"""File name -> plot function of a lateral study, in the order the report shows them."""
+
+
+def _value(value, spec=".3f") -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def lateral_markdown(results) -> list[str]:
+    """The report's lateral section (empty without lateral runs)."""
+    runs = _completed(results)
+    if not runs:
+        return []
+    engines = _sources(runs[0])
+    lines = ["## Lateral measures (ISO 14791 / PBS)", ""]
+    first = runs[0].document["manoeuvres"]
+    lines += [
+        f"Manoeuvres: {first['pulse']['name']} (yaw damping); {first['single_sine']['name']} (rearward "
+        f"amplification); {first['lane_change']['name']} (offtracking). Every engine is driven by the "
+        "same steer angles as the linear prediction.",
+        "",
+    ]
+    header = ["speed [km/h]", "loading", "eigenvalue damping", "peak ratio: linear"]
+    header += [f"peak ratio: {e}" for e in engines]
+    header += ["RA: linear"] + [f"RA: {e}" for e in engines]
+    header += ["offtracking [m]: linear"] + [f"offtracking: {e}" for e in engines]
+    header += ["engines agree to", "PBS yaw damping >= 0.15", "PBS offtracking level"]
+    rows = []
+    for run in runs:
+        d = run.document
+        damping = d["yaw_damping"]
+        row = [f"{3.6 * d['speed_mps']:.1f}", _loading_words(run, results.sweep) or "-"]
+        row += [_value(d["damping_ratio_min"]), _value(damping["linear"]["damping_ratio"])]
+        row += [_value((damping.get(e) or {}).get("damping_ratio")) for e in engines]
+        row += [_value(d["rearward_amplification"].get(s)) for s in ["linear", *engines]]
+        row += [_value(d["offtracking_m"].get(s)) for s in ["linear", *engines]]
+        agreement = [v for v in d["agreement"].values() if v is not None]
+        row.append(f"{max(agreement):.1e}" if agreement else "-")
+        pbs = d["pbs"]
+        row.append(f"{'pass' if pbs['yaw_damping']['passes'] else 'FAIL'} ({pbs['from']})")
+        level = pbs["offtracking"]["level"]
+        row.append(f"{'none' if level is None else level} ({pbs['from']})")
+        rows.append(row)
+    lines += _table(header, rows)
+    zero = runs[0].document["zero_damping_speed_mps"]
+    lines += [
+        "",
+        "- Zero-damping speed (= V_c): "
+        + ("none in the searched range" if zero is None else f"{zero:.3f} m/s ({3.6 * zero:.1f} km/h)")
+        + ".",
+        "- Eigenvalue damping is that of the least damped mode; the PBS peak ratio reads the yaw rate "
+        "of each unit after a pulse, where every mode responds at once: with close modes (an A-double "
+        "has three between 0.35 and 0.5 Hz) the peaks beat, and the two differ. The linear model's own "
+        "peak ratio shows how much of a difference is the rule and how much the nonlinear tyres.",
+        "- Rearward amplification: the PBS limit is 5.7 x the static rollover threshold, which a "
+        "model without roll cannot give: not judged. RA here is the rearmost unit's mass centre over "
+        "the steered axle (PBS weights roll-coupled units by m h).",
+        "- The PBS levels apply at 100 km/h; rows at other speeds are shown for the trend.",
+        "",
+    ]
+    return lines

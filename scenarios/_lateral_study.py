@@ -1,0 +1,376 @@
+"""The lateral measures of ISO 14791 / PBS at one speed: predicted by the linear model, measured in
+every lateral engine, one document.
+
+Manoeuvres (:class:`Manoeuvres`; the standards' figures where they are public,
+``shared/lateral-measures.md``):
+
+- yaw damping: a half-sine pulse steer of ``pulse_duration_s``, scaled so that the linear model's
+  steered axle peaks at ``pulse_peak_mps2`` (pbs-assess accepts 0.19-0.21 g there); the PBS
+  peak-ratio rule (:func:`combistab.derive.peak_ratio_damping`) on each unit's yaw rate, the
+  minimum over units, and the same on the articulation angles (shown, not in the minimum);
+- rearward amplification: one period of a sine steer at ``sine_frequency_hz`` scaled to
+  ``sine_peak_mps2`` at the steered axle; max |a_y| of the rearmost unit's mass centre over max
+  |a_y| of the steered axle (PBS weights roll-coupled units' mass centres by m h; a model without
+  roll has no h, so the rearmost unit's own mass centre is used), and the yaw-rate variant
+  (rearmost unit's over the towing unit's); beside it the steady-state gain ratio over 0.1-1 Hz;
+- high-speed transient offtracking: the path-following lane change of ``lane_change_peak_mps2``
+  at ``lane_change_frequency_hz`` (:meth:`combistab.derive.SteerModel.lane_change`); how far the
+  last axle's path goes beyond the steered axle's final lateral position. The engines follow the
+  path open loop (the linear model's steer), so they drift slowly once it ends; the final position
+  is therefore the steered axle's at the end of the lane change (one period), and the run lasts
+  ``lane_change_after_s`` longer, long enough for the last axle's overshoot.
+
+Every engine is driven by the same tabulated steer angles as the linear prediction.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from combistab.derive import (
+    PBS_YAW_RATE_THRESHOLD_RAD_S,
+    SteerModel,
+    least_damping_ratios,
+    overshoot,
+    peak_ratio,
+    peak_ratio_damping,
+    vehicle_modal_analysis,
+)
+
+from ._static_loads import STANDARD_GRAVITY_M_PER_S2
+from ._steer_input import SteerInput
+
+G = STANDARD_GRAVITY_M_PER_S2
+
+PBS_YAW_DAMPING_MIN = 0.15
+"""PBS pass level of yaw damping (at 100 km/h), measured by peak ratio after a pulse steer."""
+
+PBS_OFFTRACKING_LEVELS_M = (0.6, 0.8, 1.0, 1.2)
+"""PBS high-speed transient offtracking limits [m] of levels 1-4."""
+
+PBS_RA_NOTE = (
+    "not judged: PBS limits rearward amplification to 5.7 x the static rollover threshold, "
+    "which a model without roll cannot give"
+)
+
+
+@dataclass(frozen=True)
+class Manoeuvres:
+    """The manoeuvres' settings (see the module docstring); accelerations in m/s^2, times in s."""
+
+    pulse_duration_s: float = 0.5
+    pulse_peak_mps2: float = 0.2 * G
+    pulse_record_s: float = 15.0
+    sine_frequency_hz: float = 0.4
+    sine_peak_mps2: float = 0.15 * G
+    sine_record_s: float = 12.0
+    lane_change_frequency_hz: float = 0.4
+    lane_change_peak_mps2: float = 0.15 * G
+    lane_change_after_s: float = 6.0
+    sample_step_s: float = 0.01
+
+    def scaled(self, factor: float) -> Manoeuvres:
+        """The same manoeuvres with every acceleration target times ``factor`` (small-amplitude runs)."""
+        return Manoeuvres(
+            **{
+                **self.__dict__,
+                "pulse_peak_mps2": self.pulse_peak_mps2 * factor,
+                "sine_peak_mps2": self.sine_peak_mps2 * factor,
+                "lane_change_peak_mps2": self.lane_change_peak_mps2 * factor,
+            }
+        )
+
+
+@dataclass(frozen=True)
+class Signals:
+    """What the measures read, from the linear model or an engine run, at ``t`` (n_t,) [s]:
+    yaw_rates (n_t, N), articulation (n_t, N-1), cm_lateral_acceleration (n_t, N),
+    axle_lateral_acceleration (n_t, n_axles), axle_lateral_position (n_t, n_axles) [m]."""
+
+    t: np.ndarray
+    yaw_rates: np.ndarray
+    articulation: np.ndarray
+    cm_lateral_acceleration: np.ndarray
+    axle_lateral_acceleration: np.ndarray
+    axle_lateral_position: np.ndarray
+
+
+def linear_signals(response) -> Signals:
+    """:class:`Signals` of a :class:`combistab.derive.SteerResponse`."""
+    return Signals(
+        response.t,
+        response.yaw_rates,
+        response.articulation,
+        response.cm_lateral_acceleration,
+        response.axle_lateral_acceleration,
+        response.axle_lateral_position,
+    )
+
+
+def run_signals(vehicle, result) -> Signals:
+    """:class:`Signals` of an engine's lateral run (its states and its :class:`Motion`): yaw rates
+    and articulation from the states, accelerations from the motion, each axle's lateral position
+    from its unit's pose (the axle centre at x_m - cm_x_m ahead of the mass centre)."""
+    n_units = len(vehicle.units)
+    joints = n_units - 1
+    x = result.x
+    rates = x[:, joints + 1 : joints + 2] + np.cumsum(
+        np.column_stack([np.zeros(len(x)), x[:, joints + 2 :]]), axis=1
+    )
+    poses = result.motion.poses
+    positions = []
+    for i, unit in enumerate(vehicle.units):
+        for axle in unit.axles:
+            positions.append(poses[:, i, 1] + (axle.x_m - unit.cm_x_m) * np.sin(poses[:, i, 2]))
+    return Signals(
+        result.t,
+        rates,
+        x[:, :joints],
+        result.motion.cm_lateral_acceleration,
+        result.motion.axle_lateral_acceleration,
+        np.column_stack(positions),
+    )
+
+
+def yaw_damping(signals: Signals, unit_names, threshold: float) -> dict:
+    """``{damping_ratio, per_unit, peaks, articulation}`` of a pulse-steer response, yaw-rate peaks
+    counted from the first reaching ``threshold`` [rad/s]."""
+    per_unit, peaks = {}, {}
+    for i, name in enumerate(unit_names):
+        measured = peak_ratio_damping(signals.t, signals.yaw_rates[:, i], threshold=threshold)
+        per_unit[name] = measured.damping_ratio
+        peaks[name] = measured.document()
+    articulation = {}
+    for j in range(signals.articulation.shape[1]):
+        angle = signals.articulation[:, j]
+        largest = float(np.max(np.abs(angle)))
+        if largest > 0:
+            measured = peak_ratio_damping(signals.t, angle, threshold=0.05 * largest)
+            articulation[f"phi_{j + 1}"] = measured.damping_ratio
+    return {
+        "damping_ratio": min(per_unit.values()),
+        "per_unit": per_unit,
+        "peaks": peaks,
+        "articulation": articulation,
+    }
+
+
+def rearward_amplification(signals: Signals, steered_axle: int) -> tuple[float, float]:
+    """(lateral-acceleration RA, yaw-rate RA) of a single-sine response."""
+    acceleration = peak_ratio(
+        signals.t, signals.cm_lateral_acceleration[:, -1], signals.axle_lateral_acceleration[:, steered_axle]
+    )
+    yaw = peak_ratio(signals.t, signals.yaw_rates[:, -1], signals.yaw_rates[:, 0])
+    return acceleration, yaw
+
+
+def offtracking(signals: Signals, steered_axle: int, end_s: float) -> float:
+    """The last axle's overshoot [m] beyond the steered axle's lateral position at ``end_s`` [s],
+    the end of the lane change (see :class:`Manoeuvres`)."""
+    k = int(np.argmin(np.abs(signals.t - end_s)))
+    final = float(signals.axle_lateral_position[k, steered_axle])
+    return overshoot(signals.axle_lateral_position[:, -1], final)
+
+
+def offtracking_level(value_m: float) -> int | None:
+    """The best PBS level (1-4) whose offtracking limit ``value_m`` meets, None for none."""
+    for level, limit in enumerate(PBS_OFFTRACKING_LEVELS_M, start=1):
+        if max(value_m, 0.0) <= limit:
+            return level
+    return None
+
+
+@dataclass(frozen=True)
+class LateralStudy:
+    """The measures at one speed: ``document`` (JSON-ready, the keys of ``combistab lateral
+    --json``) and ``arrays`` (histories for plots and recordings): ``pulse_t_s``, ``lane_t_s``
+    [s] and per source S (``linear`` and each engine that completed) ``S_pulse_yaw_rates``
+    (n_t, N) [rad/s], ``S_lane_steered_y_m``, ``S_lane_last_y_m`` (n_t,) [m] (the steered and the
+    last axle's lateral positions in the lane change); ``damping_curve_speed_mps`` and
+    ``damping_curve_ratio`` when asked for."""
+
+    document: dict
+    arrays: dict
+
+
+def lateral_study(
+    vehicle,
+    speed_mps: float,
+    *,
+    engines=(),
+    manoeuvres: Manoeuvres | None = None,
+    speed_range_mps=(1.0, 60.0),
+    frequencies_hz=None,
+    budget_s: float = 300.0,
+    damping_curve_speeds_mps=None,
+) -> LateralStudy:
+    """Every measure of the module docstring for ``vehicle`` at ``speed_mps`` [m/s], predicted and
+    measured in each of ``engines`` (built :class:`~combistab.engines.Engine` objects with
+    ``lateral``); the least eigenvalue damping at ``damping_curve_speeds_mps`` too, if given."""
+    manoeuvres = manoeuvres or Manoeuvres()
+    names = [unit.name for unit in vehicle.units]
+    analysis = vehicle_modal_analysis(vehicle, speed_mps, speed_range_mps=speed_range_mps)
+    model = SteerModel(vehicle, speed_mps)
+    steered = model.steered_axle_index()
+    pulse = model.scaled_to_steered_axle(
+        SteerInput.pulse(0.01, manoeuvres.pulse_duration_s),
+        manoeuvres.pulse_peak_mps2,
+        manoeuvres.pulse_record_s,
+    )
+    sine = model.scaled_to_steered_axle(
+        SteerInput.sine(0.01, manoeuvres.sine_frequency_hz),
+        manoeuvres.sine_peak_mps2,
+        manoeuvres.sine_record_s,
+    )
+    lane = model.lane_change(manoeuvres.lane_change_frequency_hz, manoeuvres.lane_change_peak_mps2)
+    lane_end = 1.0 / manoeuvres.lane_change_frequency_hz
+    lane_record = lane_end + manoeuvres.lane_change_after_s
+    step = manoeuvres.sample_step_s
+    # pbs-assess's 0.25 deg/s belongs to its 0.2 g pulse: scaled with the pulse (the response is
+    # nearly linear in it), so that a smaller pulse is read the same way
+    threshold = PBS_YAW_RATE_THRESHOLD_RAD_S * manoeuvres.pulse_peak_mps2 / (0.2 * G)
+
+    def linear(steer, duration):
+        response = model.response(steer, duration)
+        every = max(1, round(step / steer.step_s))
+        full = linear_signals(response)
+        return Signals(*(np.asarray(a)[::every] for a in full.__dict__.values()))
+
+    signals = {
+        "linear": (
+            linear(pulse, manoeuvres.pulse_record_s),
+            linear(sine, manoeuvres.sine_record_s),
+            linear(lane, lane_record),
+        )
+    }
+    runs = {}
+    start = np.zeros(2 * len(vehicle.units))
+    for engine in engines:
+        results = [
+            engine.run(speed_mps, start, duration, sample_step=step, steer=steer, budget_s=budget_s)
+            for steer, duration in (
+                (pulse, manoeuvres.pulse_record_s),
+                (sine, manoeuvres.sine_record_s),
+                (lane, lane_record),
+            )
+        ]
+        runs[engine.name] = results
+        failed = [r for r in results if r.status.value != "completed"]
+        if not failed:
+            signals[engine.name] = tuple(run_signals(vehicle, r) for r in results)
+
+    frequencies = (
+        np.linspace(0.1, 1.0, 91) if frequencies_hz is None else np.asarray(frequencies_hz, dtype=float)
+    )
+    response = model.frequency_response(frequencies)
+    document = {
+        "vehicle": vehicle.name,
+        "speed_mps": float(speed_mps),
+        "modes": [mode.document(names) for mode in analysis.modes],
+        "damping_ratio_min": analysis.damping_ratio_min,
+        "zero_damping_speed_mps": analysis.zero_damping_speed_mps,
+        "manoeuvres": {
+            "pulse": {"name": pulse.name, "peak_steer_rad": float(np.max(np.abs(pulse.angles_rad)))},
+            "single_sine": {"name": sine.name, "peak_steer_rad": float(np.max(np.abs(sine.angles_rad)))},
+            "lane_change": {
+                "name": lane.name,
+                "peak_steer_rad": float(np.max(np.abs(lane.angles_rad))),
+                "steer_duration_s": lane.duration_s,
+            },
+        },
+        "yaw_damping": {},
+        "rearward_amplification": {"frequency_hz": manoeuvres.sine_frequency_hz},
+        "rearward_amplification_yaw_rate": {"frequency_hz": manoeuvres.sine_frequency_hz},
+        "frequency_response": {
+            "frequency_hz": response["frequency_hz"].tolist(),
+            "gain_ratio": response["gain_ratio"].tolist(),
+        },
+        "frequency_response_yaw_rate": {
+            "frequency_hz": response["frequency_hz"].tolist(),
+            "gain_ratio": response["yaw_rate_gain_ratio"].tolist(),
+        },
+        "offtracking_m": {},
+        "runs": {
+            name: [
+                r.summary() | {"steer": s}
+                for r, s in zip(results, ("pulse", "single_sine", "lane_change"), strict=True)
+            ]
+            for name, results in runs.items()
+        },
+    }
+    for source, (pulse_signals, sine_signals, lane_signals) in signals.items():
+        document["yaw_damping"][source] = yaw_damping(pulse_signals, names, threshold)
+        acceleration, yaw = rearward_amplification(sine_signals, steered)
+        document["rearward_amplification"][source] = acceleration
+        document["rearward_amplification_yaw_rate"][source] = yaw
+        document["offtracking_m"][source] = offtracking(lane_signals, steered, lane_end)
+    for name in runs:
+        if name not in signals:
+            for key in (
+                "yaw_damping",
+                "rearward_amplification",
+                "rearward_amplification_yaw_rate",
+                "offtracking_m",
+            ):
+                document[key][name] = None
+    document["agreement"] = engine_agreement(document, [name for name in signals if name != "linear"])
+    document["pbs"] = pbs_levels(document, speed_mps)
+    arrays = {}
+    for source, (pulse_signals, _, lane_signals) in signals.items():
+        arrays["pulse_t_s"], arrays["lane_t_s"] = pulse_signals.t, lane_signals.t
+        arrays[f"{source}_pulse_yaw_rates"] = pulse_signals.yaw_rates
+        arrays[f"{source}_lane_steered_y_m"] = lane_signals.axle_lateral_position[:, steered]
+        arrays[f"{source}_lane_last_y_m"] = lane_signals.axle_lateral_position[:, -1]
+    if damping_curve_speeds_mps is not None:
+        speeds = np.asarray(damping_curve_speeds_mps, dtype=float)
+        arrays["damping_curve_speed_mps"] = speeds
+        arrays["damping_curve_ratio"] = least_damping_ratios(vehicle, speeds)
+    return LateralStudy(document, arrays)
+
+
+def engine_agreement(document: dict, engines: list[str]) -> dict:
+    """The largest relative difference between any two engines of each measured figure."""
+    out = {}
+    figures = {
+        "yaw_damping": lambda name: document["yaw_damping"][name]["damping_ratio"],
+        "rearward_amplification": lambda name: document["rearward_amplification"][name],
+        "rearward_amplification_yaw_rate": lambda name: document["rearward_amplification_yaw_rate"][name],
+        "offtracking_m": lambda name: document["offtracking_m"][name],
+    }
+    for key, value in figures.items():
+        values = [value(name) for name in engines]
+        if len(values) >= 2:
+            scale = max(abs(v) for v in values)
+            out[key] = (max(values) - min(values)) / scale if scale > 0 else 0.0
+        else:
+            out[key] = None
+    return out
+
+
+def pbs_levels(document: dict, speed_mps: float) -> dict:
+    """What the PBS levels say of the measured (else the linear) figures at this speed."""
+    sources = [name for name in document["yaw_damping"] if name != "linear" and document["yaw_damping"][name]]
+    source = sources[0] if sources else "linear"
+    damping = document["yaw_damping"][source]["damping_ratio"]
+    off = document["offtracking_m"][source]
+    at_rule_speed = math.isclose(speed_mps, 100 / 3.6, abs_tol=0.05)
+    return {
+        "from": source,
+        "yaw_damping": {
+            "value": damping,
+            "limit": PBS_YAW_DAMPING_MIN,
+            "passes": damping >= PBS_YAW_DAMPING_MIN,
+            "note": "the rule's speed is 100 km/h"
+            + ("" if at_rule_speed else f"; this is {3.6 * speed_mps:.1f} km/h"),
+        },
+        "offtracking": {
+            "value_m": off,
+            "level": offtracking_level(off),
+            "limits_m": list(PBS_OFFTRACKING_LEVELS_M),
+            "note": "the rule's speed is 100 km/h"
+            + ("" if at_rule_speed else f"; this is {3.6 * speed_mps:.1f} km/h"),
+        },
+        "rearward_amplification": PBS_RA_NOTE,
+    }

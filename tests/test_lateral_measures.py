@@ -1,0 +1,241 @@
+"""The steer input and the ISO 14791 / PBS lateral measures: the input table, the peak-ratio rule
+on analytic signals, the steer gain and steered motion against the independent Newton-Euler model
+(tests/independent_model.py, which has its own steered slip), and the measured figures against
+the linear predictions at small amplitude."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import independent_model as im
+import numpy as np
+import pytest
+from combistab.derive import SteerModel, peak_ratio_damping, vehicle_modal_analysis
+from combistab.engines import make_engine
+from combistab.scenarios import InputFileError, SteerInput, bundled_vehicle, load_vehicle, load_vehicle_text
+from combistab.scenarios._lateral_study import Manoeuvres, lateral_study
+from scipy.integrate import solve_ivp
+
+
+def test_the_steer_tables_are_the_pulse_and_sine_formulas():
+    t = np.linspace(-0.5, 3.0, 70_001)
+    sine = SteerInput.sine(0.01, 0.4)
+    exact = np.where((t >= 0) & (t <= 2.5), 0.01 * np.sin(2 * np.pi * 0.4 * t), 0.0)
+    # cubic Hermite error <= h^4 max|delta''''| / 384 = 0.005^4 * 0.01 (2 pi 0.4)^4 / 384 = 6.4e-13
+    assert np.max(np.abs(sine.angle(t) - exact)) <= 6.5e-13
+    pulse = SteerInput.pulse(0.02, 0.5)
+    exact = np.where((t >= 0) & (t <= 0.5), 0.02 * np.sin(np.pi * t / 0.5), 0.0)
+    # the same bound with (pi / 0.5)^4: 0.005^4 * 0.02 * 1559 / 384 = 5.1e-11
+    assert np.max(np.abs(pulse.angle(t) - exact)) <= 5.1e-11
+    with pytest.raises(ValueError, match="must end straight ahead"):
+        SteerInput.from_knots("bad", 0.01, [0.0, 0.1], [0.0, 0.0])
+
+
+@pytest.mark.parametrize("zeta, duration", [(0.05, 20.0), (0.3, 4.0)])
+def test_peak_ratio_damping_reads_a_damped_oscillation_exactly(zeta, duration):
+    # x = e^(-zeta w t) sin(w_d t): successive half-cycle extremes are pi / w_d apart with ratio
+    # e^(zeta w pi / w_d), so both PBS formulas give zeta exactly
+    w = 2 * np.pi * 0.4
+    t = np.arange(0.0, duration, 0.01)
+    x = np.exp(-zeta * w * t) * np.sin(w * math.sqrt(1 - zeta**2) * t)
+    measured = peak_ratio_damping(t, x, threshold=0.01)
+    assert measured.rule == ("A_i/A_i+2" if zeta == 0.05 else "A_i/A_i+1")
+    # the parabola through three samples leaves O((w dt)^4) = 4e-8 relative on each peak
+    assert measured.damping_ratio == pytest.approx(zeta, rel=1e-6)
+
+
+@pytest.mark.parametrize("stem", ["tractor_semitrailer", "a_double", "nordic_a_double"])
+def test_the_steer_gain_is_the_independent_models(stem):
+    path = bundled_vehicle(stem)
+    model = SteerModel(load_vehicle(path), 24.0)
+    units = im.read_units(path)
+    n = 2 * len(units)
+    # the independent model is analytic in the steer angle too: a complex step gives its E exactly
+    independent = im.state_derivative(units, 24.0, np.zeros(n, dtype=complex), 1e-30j).imag / 1e-30
+    # both exact to rounding; the terms of E are sums of ~10 products of 1e5-size numbers: 1e-10
+    np.testing.assert_allclose(model.e, independent, rtol=1e-10, atol=1e-10 * np.max(np.abs(independent)))
+
+
+def test_a_steered_native_run_is_the_independent_models():
+    path = bundled_vehicle("tractor_semitrailer")
+    units = im.read_units(path)
+    vehicle = load_vehicle(path)
+    steer = SteerInput.pulse(0.02, 0.5)
+    speed, times = 22.0, np.arange(0.0, 8.0 + 1e-9, 0.01)
+    result = make_engine("native", vehicle).run(speed, np.zeros(4), 8.0, steer=steer)
+
+    def field(t, z):  # y and unit 0's (psi, X, Y), integrated by the independent model
+        y, psi = z[:4], z[4]
+        v, r = y[1], y[2]
+        pose = [r, speed * math.cos(psi) - v * math.sin(psi), speed * math.sin(psi) + v * math.cos(psi)]
+        return np.concatenate([im.state_derivative(units, speed, y, steer.angle(t)), pose])
+
+    reference = solve_ivp(field, (0, 8.0), np.zeros(7), method="DOP853", rtol=1e-11, atol=1e-13, t_eval=times)
+    y = reference.y.T
+    # both integrate to ~1e-11 relative; the pulse's kinks at 0 and 0.5 s cost each a few steps
+    np.testing.assert_allclose(result.x, y[:, :4], atol=1e-9)
+    motion = result.motion
+    np.testing.assert_allclose(motion.poses[:, 0, 2], y[:, 4], atol=1e-9)
+    np.testing.assert_allclose(motion.poses[:, 0, :2], y[:, 5:7], atol=1e-7)  # 176 m travelled
+    angles = steer.angle(times)
+    accelerations = np.array(
+        [
+            im.mass_centre_lateral_accelerations(units, speed, s, d)
+            for s, d in zip(y[:, :4], angles, strict=True)
+        ]
+    )
+    np.testing.assert_allclose(motion.cm_lateral_acceleration, accelerations, atol=1e-8)
+    assert motion.steer_angle.tolist() == angles.tolist()
+    steered = result.slip_angle[:, :2]  # the tractor's first axle, L and R
+    unsteered = make_engine("native", vehicle)._derivation.full.tyre_outputs(
+        result.x[25], speed, make_engine("native", vehicle)._parameters
+    )
+    assert np.all(np.abs(np.arctan(unsteered[0][:2]) - angles[25] - steered[25]) < 1e-12)
+
+
+def test_the_rear_units_trail_the_tractors_path_in_the_poses():
+    vehicle = load_vehicle(bundled_vehicle("a_double"))
+    result = make_engine("native", vehicle).run(20.0, np.zeros(8), 6.0, steer=SteerInput.sine(0.01, 0.4))
+    poses = result.motion.poses
+    joints = len(vehicle.units) - 1
+    np.testing.assert_allclose(np.diff(poses[:, :, 2], axis=1), result.x[:, :joints], atol=1e-14)
+    for i in range(1, len(vehicle.units)):  # hitch i from both sides, to rounding of 100 m positions
+        front, rear = vehicle.units[i - 1], vehicle.units[i]
+
+        def point(unit, index, x):
+            heading = poses[:, index, 2]
+            return poses[:, index, :2] + (x - unit.cm_x_m) * np.column_stack(
+                [np.cos(heading), np.sin(heading)]
+            )
+
+        np.testing.assert_allclose(point(front, i - 1, front.rear_hitch_x_m), point(rear, i, 0.0), atol=1e-10)
+
+
+def test_at_small_amplitude_the_measures_are_the_linear_predictions():
+    vehicle = load_vehicle(bundled_vehicle("nordic_a_double"))
+    document = lateral_study(
+        vehicle, 27.78, engines=[make_engine("native", vehicle)], manoeuvres=Manoeuvres().scaled(1e-3)
+    ).document
+    # the issue's goal: within 1 % of the linear prediction (measured: ~1e-7; the cubic tyre terms
+    # at 1e-3 of 0.15 g are ~1e-6 relative)
+    for key in ("rearward_amplification", "rearward_amplification_yaw_rate"):
+        assert document[key]["native"] == pytest.approx(document[key]["linear"], rel=1e-2)
+    assert document["offtracking_m"]["native"] == pytest.approx(document["offtracking_m"]["linear"], rel=1e-2)
+    measured = document["yaw_damping"]["native"]["damping_ratio"]
+    assert measured == pytest.approx(document["yaw_damping"]["linear"]["damping_ratio"], rel=1e-3)
+
+
+def test_peak_ratio_damping_is_the_eigenvalue_damping_where_one_mode_dominates():
+    # the tractor-semitrailer at 22 m/s: one lightly damped mode (zeta 0.044) far from the other
+    # (0.95); the issue's 5 % for such a vehicle
+    vehicle = load_vehicle(bundled_vehicle("tractor_semitrailer"))
+    document = lateral_study(vehicle, 22.0, manoeuvres=Manoeuvres().scaled(1e-3)).document
+    assert document["yaw_damping"]["linear"]["damping_ratio"] == pytest.approx(
+        document["damping_ratio_min"], rel=0.05
+    )
+
+
+def test_the_lane_change_steer_makes_the_steered_axle_follow_its_path():
+    vehicle = load_vehicle(bundled_vehicle("nordic_a_double"))
+    model = SteerModel(vehicle, 27.78)
+    lane = model.lane_change(0.4, 1.5)
+    response = model.response(lane, 10.0)
+    t = response.t
+    target = np.where(t <= 2.5, 1.5 * np.sin(2 * np.pi * 0.4 * t), 0.0)
+    # the table's one slope per knot cannot hold the kink of delta at t = 2.5 s: over that one
+    # step the input is off by <= |jump of delta'| h 4/27, ~1e-3 of the target's amplitude
+    assert np.max(np.abs(response.axle_lateral_acceleration[:, 0] - target)) < 2e-3 * 1.5
+    assert response.axle_lateral_position[500, 0] == pytest.approx(1.5 / (2 * np.pi * 0.4**2), rel=1e-3)
+
+
+def test_the_pbs_vehicle_is_stable_at_100_kmh_and_passes_yaw_damping():
+    vehicle = load_vehicle(bundled_vehicle("nordic_a_double"))
+    analysis = vehicle_modal_analysis(vehicle, 27.78, speed_range_mps=(1.0, 150.0))
+    assert analysis.damping_ratio_min > 0.15
+    assert analysis.zero_damping_speed_mps > 27.78
+
+
+STEERED_TRAILER = """
+name = "t"
+[tyre]
+model = "schallamach-turner"
+cornering_stiffness = { law = "constant", value_N_per_rad = 100000.0 }
+friction = { mu0 = 0.9, mu1_per_N = 0.0 }
+[[units]]
+name = "truck"
+mass_kg = 7600.0
+yaw_inertia_kg_m2 = 46000.0
+cm_x_m = 0.0
+rear_hitch_x_m = -2.0
+axles = [ { x_m = 1.1, track_m = 2.6, tyres = 2 }, { x_m = -2.4, track_m = 2.6, tyres = 4, steered = STEER0 } ]
+[[units]]
+name = "trailer"
+front_hitch_carries_load = true
+mass_kg = 25400.0
+yaw_inertia_kg_m2 = 450000.0
+cm_x_m = -6.6
+axles = [ { x_m = -7.7, track_m = 2.4, tyres = 8, steered = STEER1 } ]
+"""
+
+
+def test_the_steered_key_is_checked_and_defaults_to_the_first_axle():
+    default = load_vehicle(bundled_vehicle("tractor_semitrailer"))
+    assert default.steered_axles == (0,)
+    chosen = load_vehicle_text(
+        STEERED_TRAILER.replace("STEER0", "true").replace("STEER1", "false"), source="t.toml"
+    )
+    assert chosen.steered_axles == (1,)
+    with pytest.raises(InputFileError) as error:
+        load_vehicle_text(STEERED_TRAILER.replace("STEER0", "1").replace("STEER1", "true"), source="t.toml")
+    text = str(error.value)
+    assert "t.toml: units[0].axles[1].steered: 1: must be a boolean (true or false), not an integer" in text
+    assert (
+        "t.toml: units[1].axles[0].steered: true: only the towing unit's (units[0]) axles are steered" in text
+    )
+
+
+def test_the_lateral_command_prints_every_measure_and_its_json_the_documented_keys():
+    file = str(bundled_vehicle("tractor_semitrailer"))
+    command = [
+        sys.executable,
+        "-m",
+        "combistab.scenarios",
+        "lateral",
+        file,
+        "--speed",
+        "22",
+        "--engines",
+        "native",
+    ]
+    done = subprocess.run([*command, "--json"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    document = json.loads(done.stdout)
+    keys = {
+        "vehicle",
+        "speed_mps",
+        "modes",
+        "damping_ratio_min",
+        "zero_damping_speed_mps",
+        "yaw_damping",
+        "rearward_amplification",
+        "frequency_response",
+        "rearward_amplification_yaw_rate",
+        "offtracking_m",
+    }
+    assert keys <= set(document)
+    assert set(document["yaw_damping"]["native"]) >= {"damping_ratio", "per_unit", "peaks"}
+    assert set(document["rearward_amplification"]) == {"frequency_hz", "linear", "native"}
+    assert len(document["frequency_response"]["frequency_hz"]) == len(
+        document["frequency_response"]["gain_ratio"]
+    )
+    text = subprocess.run(command, capture_output=True, text=True)
+    assert text.returncode == 0 and "rearward amplification" in text.stdout and "offtracking" in text.stdout
+    bad = subprocess.run([*command[:-1], "warp"], capture_output=True, text=True)
+    assert bad.returncode == 2
+    assert (
+        bad.stderr.strip()
+        == "--engines warp: must be a comma-separated list of native, exudyn, mujoco, or none"
+    )
