@@ -42,6 +42,34 @@ initial values. The choices:
    main thread) the engine's own SIGINT handler only records the interrupt, the post-step check
    then stops the run, and after Exudyn returns the previous handler is restored and the
    interrupt re-raised (:func:`_interrupt_guard`): an interrupted run is never a result.
+8. Steer input (lateral runs, ``run(..., steer=...)``). The steered wheels (unit 0's
+   ``vehicle.steered_axles``) get tan(alpha - delta) = (u_y - u_x tan d) / (u_x + u_y tan d) in
+   place of u_y / u_x, the force still along the unit's y axis (as the SteerInput module
+   states). Unit 0's tyre object has two force functions, built once: the straight one,
+   attached between runs (a run without steer is the same computation as before steer existed),
+   and the steered one, attached for a steered run only and detached in a ``finally``. The
+   symbolic steered function evaluates delta at its own t as the SteerInput's Hermite cubic of
+   one knot interval, c0 + s (c1 + s (c2 + s c3)) with s = t / h - k, whose h, k and c are named
+   ``exu.symbolic.Real`` values (an expression reads them when evaluated), set by a Python
+   pre-step function to the interval holding the step's end time (GeneralizedAlpha evaluates
+   every force of a step there: measured), and zeroed after the run (:class:`_SteerCubic`); a
+   whole table is not an option (a named symbolic vector of 8+ entries corrupts memory, below).
+   The tyre law stays in C++: 20 s after a 0.01 rad pulse take 0.26 s (3.6 Newton iterations
+   per step), against 0.23 s unsteered from phi_1 = 0.01 (3.5 per step; from rest 0.13 s, one
+   per step), ~13 % more per iteration for the pre-step call and the longer tree; the Python
+   tyre function takes 2.0 s. The Python twin evaluates ``steer.angle(t)`` directly (an
+   independent check of the cubic: the two runs agree to 3e-12).
+9. Motion (``run(..., motion=True)``). Poses are the nodes' recorded coordinates; lateral
+   accelerations a_y = -sin(psi) X'' + cos(psi) Y'' + a psi'' (a the point's distance ahead of
+   the mass centre) come from the nodes' ``Coordinates_tt`` sensors: GeneralizedAlpha's
+   accelerations, which satisfy the equations of motion at the sample (no differences). The
+   derivative of the recorded velocities differs from them by (7 rho^2 - 10 rho + 7) /
+   (12 (1 + rho)^2) h^2 a'' (0.0895 h^2 a'' at rho = 0.8, from the integrator's velocity update;
+   measured to 4 digits), that of the coordinates from the velocities by (rho^2 - rho + 1) /
+   (3 (1 + rho)^2) h^2 v'' (tests/test_engines_exudyn_lateral.py checks both). The steered
+   wheels' ``slip_angle`` outputs are alpha - delta: the recording keeps the run's delta at the
+   samples (``ExudynRecording.steer_angle``, zeros without steer), which
+   :meth:`ExudynEngine._outputs` applies (its signature has no steer).
 
 Pitfalls of Exudyn 1.13.6 found while building it:
 
@@ -73,9 +101,9 @@ from dataclasses import dataclass, field
 from operator import add, itemgetter, mul, sub
 
 import numpy as np
-from combistab.scenarios import lumped_wheels
+from combistab.scenarios import SteerInput, lumped_wheels
 
-from ._engine import JACKKNIFE, JACKKNIFE_RAD, ROLLING_BACK, Engine, Status
+from ._engine import JACKKNIFE, JACKKNIFE_RAD, ROLLING_BACK, Engine, Motion, Status
 from ._tyre import tyre_model
 
 TYRE_FUNCTIONS = ("symbolic", "python")
@@ -96,31 +124,38 @@ class _Wheel:
     cornering_stiffness_N_per_rad: float
     mu: float
     model: str
+    steered: bool = False
 
 
 @dataclass(frozen=True)
 class ExudynRecording:
     """What Exudyn's sensors recorded in the last run, at the sample times.
 
-    t : (n_t,) [s]; coordinates, velocities : (n_t, n_units, 3) absolute (X [m], Y [m], psi [rad])
-    of each unit's mass centre and their time derivatives; drive_force : (n_t,) [N] from the speed
-    constraint's multiplier (``SensorObject``, ``Force``); hitches : (n_t, n_units - 1, 2, 2) the
-    global (X, Y) [m] of each hitch's marker on the front unit ([..., 0, :]) and on the rear unit
-    ([..., 1, :]).
+    t : (n_t,) [s]; coordinates, velocities, accelerations : (n_t, n_units, 3) absolute (X [m],
+    Y [m], psi [rad]) of each unit's mass centre and their first and second time derivatives (the
+    accelerations are GeneralizedAlpha's ODE2 accelerations, which satisfy the equations of motion
+    at the sample, not differences); drive_force : (n_t,) [N] from the speed constraint's
+    multiplier (``SensorObject``, ``Force``); hitches : (n_t, n_units - 1, 2, 2) the global (X, Y)
+    [m] of each hitch's marker on the front unit ([..., 0, :]) and on the rear unit ([..., 1, :]);
+    steer_angle : (n_t,) [rad] delta at the samples (zeros for a run without steer).
     """
 
     t: np.ndarray
     coordinates: np.ndarray
     velocities: np.ndarray
+    accelerations: np.ndarray
     drive_force: np.ndarray
     hitches: np.ndarray
+    steer_angle: np.ndarray
 
 
 @dataclass
 class _RunControl:
-    """Per-run values the user functions read: speed, deadline, and why the run stopped."""
+    """Per-run values the user functions read: speed, steer input (None: straight ahead; set only
+    while a run is in progress), deadline, and why the run stopped."""
 
     speed: float = 0.0
+    steer: SteerInput | None = None
     deadline: float = math.inf
     budget_s: float = math.inf
     stop_status: Status | None = None
@@ -157,6 +192,64 @@ def _interrupt_guard(control: _RunControl):
         raise KeyboardInterrupt
 
 
+class _SteerCubic:
+    """delta(t) [rad] of the run in progress as the symbolic tyre function reads it (module docstring, 8).
+
+    Named ``exu.symbolic.Real`` values, which an expression reads when it is evaluated (it does not
+    copy them): the knot step h [s], the knot index k and the power-basis coefficients c0..c3 [rad]
+    of the Hermite cubic on [k h, (k + 1) h], so that delta = c0 + s (c1 + s (c2 + s c3)) with
+    s = t / h - k at the function's own t. All zero (delta = 0 exactly) between runs.
+    """
+
+    def __init__(self):
+        esym = _symbolic_math()
+        self.h = esym.Real("steer_h", 1.0)
+        self.k = esym.Real("steer_k", 0.0)
+        self.c = [esym.Real(f"steer_c{j}", 0.0) for j in range(4)]
+        self._interval = None
+
+    def expression(self, t):
+        """delta at the symbolic time ``t`` (build it while recording)."""
+        c0, c1, c2, c3 = self.c
+        s = t / self.h - self.k
+        return c0 + s * (c1 + s * (c2 + s * c3))
+
+    def clear(self) -> None:
+        """delta = 0 at every t (straight ahead)."""
+        self.h.SetValue(1.0)
+        self.k.SetValue(0.0)
+        for c in self.c:
+            c.SetValue(0.0)
+        self._interval = None
+
+    def pre_step_function(self, steer: SteerInput):
+        """A pre-step user function that sets, before each step, the cubic of the knot interval
+        holding the step's end time t (where GeneralizedAlpha evaluates the forces: measured),
+        zero outside [0, duration]; call it at t = 0 too, for the initial accelerations."""
+        h, n, duration = steer.step_s, len(steer.angles_rad), steer.duration_s
+        a0, a1 = steer.angles_rad[:-1], steer.angles_rad[1:]
+        m0, m1 = h * steer.rates_rad_per_s[:-1], h * steer.rates_rad_per_s[1:]
+        # The table's cubic (2 s^3 - 3 s^2 + 1) a0 + (s^3 - 2 s^2 + s) m0 + ... in powers of s.
+        coefficients = np.column_stack(
+            [a0, m0, -3 * a0 - 2 * m0 + 3 * a1 - m1, 2 * a0 + m0 - 2 * a1 + m1]
+        ).tolist()
+        named, floor, straight = self.c, math.floor, [0.0] * 4
+        self.h.SetValue(h)
+        self._interval = None
+
+        def pre_step(mbs, t):
+            interval = min(max(floor(t / h), 0), n - 2) if 0.0 <= t <= duration else None
+            if interval != self._interval:
+                self._interval = interval
+                self.k.SetValue(0.0 if interval is None else float(interval))
+                values = straight if interval is None else coefficients[interval]
+                for c, value in zip(named, values, strict=True):
+                    c.SetValue(value)
+            return True
+
+        return pre_step
+
+
 @dataclass
 class _Model:
     """The Exudyn system and the handles a run needs (all owned by one engine)."""
@@ -165,11 +258,14 @@ class _Model:
     mbs: object
     nodes: list
     tyre_functions: list
+    steered_tyre_functions: list
     speed_constraint: object
     coordinate_sensors: list
     velocity_sensors: list
+    acceleration_sensors: list
     multiplier_sensor: object
     hitch_sensors: list
+    steer_cubic: _SteerCubic | None
     keep_alive: list = field(default_factory=list)
 
 
@@ -224,6 +320,20 @@ def _float_tyre_law(plugin, wheel: _Wheel):
     return lambda tan_slip: plugin.lateral_force(tan_slip, load, stiffness, mu)
 
 
+def _tan_slip(u_x, u_y, wheel: _Wheel, delta, tan):
+    """tan of the wheel's slip angle: u_y / u_x, or for a steered wheel (``delta`` not None)
+    tan(alpha - delta) = (u_y cos d - u_x sin d) / (u_x cos d + u_y sin d), evaluated as
+    (u_y - u_x tan d) / (u_x + u_y tan d) (one function of d where a symbolic tree, which shares
+    no subexpressions, would evaluate two twice; exactly u_y / u_x at d = 0).
+
+    On floats, NumPy arrays or ``exu.symbolic`` expressions (``tan`` of the same kind).
+    """
+    if delta is None or not wheel.steered:
+        return u_y / u_x
+    tan_delta = tan(delta)
+    return (u_y - u_x * tan_delta) / (u_x + u_y * tan_delta)
+
+
 def _wheel_velocity(q, q_t, wheel: _Wheel, cos, sin):
     """(u_x, u_y, cos psi, sin psi) of a wheel, from its unit's (X, Y, psi) ``q`` and ``q_t``.
 
@@ -233,27 +343,28 @@ def _wheel_velocity(q, q_t, wheel: _Wheel, cos, sin):
     return c * q_t[0] + s * q_t[1] - wheel.b * q_t[2], c * q_t[1] - s * q_t[0] + wheel.a * q_t[2], c, s
 
 
-def _symbolic_tyre_forces(q, q_t, wheels, laws):
+def _symbolic_tyre_forces(q, q_t, wheels, laws, delta=None):
     """One unit's generalized tyre forces (F_X, F_Y, M_z) as an ``exu.symbolic`` vector expression.
 
     Each wheel's force S appears once, times its generalized direction (-sin psi, cos psi, a)
-    (see the module docstring for why).
+    (see the module docstring for why). ``delta``: the steer angle's expression (steered wheels).
     """
     esym = _symbolic_math()
     total = None
     for wheel, law in zip(wheels, laws, strict=True):
         u_x, u_y, c, s = _wheel_velocity(q, q_t, wheel, esym.cos, esym.sin)
-        term = law(u_y / u_x) * esym.Vector([-s, c, wheel.a])
+        term = law(_tan_slip(u_x, u_y, wheel, delta, esym.tan)) * esym.Vector([-s, c, wheel.a])
         total = term if total is None else total + term
     return total
 
 
-def _python_tyre_forces(q, q_t, wheels, laws) -> list[float]:
-    """One unit's generalized tyre forces [N, N, N m] as floats (the twin of the symbolic one)."""
+def _python_tyre_forces(q, q_t, wheels, laws, delta: float | None = None) -> list[float]:
+    """One unit's generalized tyre forces [N, N, N m] as floats (the twin of the symbolic one);
+    ``delta`` [rad] the steer angle of the steered wheels (None: straight ahead)."""
     out = [0.0, 0.0, 0.0]
     for wheel, law in zip(wheels, laws, strict=True):
         u_x, u_y, c, s = _wheel_velocity(q, q_t, wheel, math.cos, math.sin)
-        force = law(u_y / u_x)
+        force = law(_tan_slip(u_x, u_y, wheel, delta, math.tan))
         out[0] -= s * force
         out[1] += c * force
         out[2] += wheel.a * force
@@ -295,9 +406,12 @@ class ExudynEngine(Engine):
     newton_relative_tolerance, newton_absolute_tolerance : float
         Newton's tolerances on the residual: relative to the step's initial residual, and absolute
         (N on the force rows, kg m/s on the speed row); they bound the speed error (~1e-9 m/s).
+
+    Lateral (``run(..., steer=SteerInput, motion=True)``): module docstring, 8 and 9.
     """
 
     name = "exudyn"
+    lateral = True
 
     def __init__(
         self,
@@ -324,6 +438,7 @@ class ExudynEngine(Engine):
         self.newton_relative_tolerance = float(newton_relative_tolerance)
         self.newton_absolute_tolerance = float(newton_absolute_tolerance)
         units = vehicle.units
+        steered = set(vehicle.steered_axles)
         self._wheels = tuple(
             _Wheel(
                 node=w.unit_index,
@@ -333,6 +448,7 @@ class ExudynEngine(Engine):
                 cornering_stiffness_N_per_rad=w.cornering_stiffness_N_per_rad,
                 mu=w.mu,
                 model=w.tyre_model,
+                steered=w.unit_index == 0 and w.axle_index in steered,
             )
             for w in lumped_wheels(vehicle)
         )
@@ -392,7 +508,8 @@ class ExudynEngine(Engine):
             mbs.AddObject(ObjectJointRevolute2D(markerNumbers=[on_front, on_rear]))
             hitch_markers.append((on_front, on_rear))
 
-        tyre_functions, keep_alive = self._add_tyre_objects(mbs, nodes)
+        steer_cubic = _SteerCubic() if self.tyre_function == "symbolic" else None
+        tyre_functions, steered_tyre_functions, keep_alive = self._add_tyre_objects(mbs, nodes, steer_cubic)
 
         control = self._control
         cos, sin = math.cos, math.sin
@@ -424,9 +541,9 @@ class ExudynEngine(Engine):
 
         # Sensors keep their data in memory, written at the sample times (see _settings).
         variable, in_memory = exu.OutputVariableType, {"storeInternal": True, "writeToFile": False}
-        coordinate_sensors, velocity_sensors = (
+        coordinate_sensors, velocity_sensors, acceleration_sensors = (
             [mbs.AddSensor(SensorNode(nodeNumber=n, outputVariableType=kind, **in_memory)) for n in nodes]
-            for kind in (variable.Coordinates, variable.Coordinates_t)
+            for kind in (variable.Coordinates, variable.Coordinates_t, variable.Coordinates_tt)
         )
         multiplier_sensor = mbs.AddSensor(
             SensorObject(objectNumber=speed_constraint_object, outputVariableType=variable.Force, **in_memory)
@@ -448,23 +565,28 @@ class ExudynEngine(Engine):
             mbs=mbs,
             nodes=nodes,
             tyre_functions=tyre_functions,
+            steered_tyre_functions=steered_tyre_functions,
             speed_constraint=speed_constraint_object,
             coordinate_sensors=coordinate_sensors,
             velocity_sensors=velocity_sensors,
+            acceleration_sensors=acceleration_sensors,
             multiplier_sensor=multiplier_sensor,
             hitch_sensors=hitch_sensors,
+            steer_cubic=steer_cubic,
             keep_alive=keep_alive,
         )
 
-    def _add_tyre_objects(self, mbs, nodes) -> tuple[list, list]:
+    def _add_tyre_objects(self, mbs, nodes, steer_cubic: _SteerCubic | None) -> tuple[list, list, list]:
         """One zero-mass ``ObjectGenericODE2`` per unit with wheels, on that unit's node, whose force
         user function returns the unit's generalized tyre forces.
 
-        Returns ([(unit index, object index, user function)], what must be kept alive).
+        Returns ([(unit index, object index, user function)], [(object index, straight function,
+        steered function)] for the unit with steered wheels (module docstring, 8), what must be
+        kept alive). The straight functions are attached.
         """
         from exudyn.itemInterface import ObjectGenericODE2
 
-        objects, keep_alive = [], []
+        objects, swaps, keep_alive = [], [], []
         for i, node in enumerate(nodes):
             wheels = [w for w in self._wheels if w.node == i]
             if not wheels:
@@ -472,29 +594,44 @@ class ExudynEngine(Engine):
             item = mbs.AddObject(
                 ObjectGenericODE2(nodeNumbers=[node], massMatrix=np.zeros((3, 3)), forceVector=[0.0] * 3)
             )
-            function, alive = (
-                self._python_tyre_function(wheels)
-                if self.tyre_function == "python"
-                else self._symbolic_tyre_function(mbs, item, wheels)
-            )
-            mbs.SetObjectParameter(item, "forceUserFunction", function)
-            objects.append((i, item, function))
-            keep_alive += [function, *alive]
-        return objects, keep_alive
+            functions = []
+            for steered in (True, False) if any(w.steered for w in wheels) else (False,):
+                function, alive = (
+                    self._python_tyre_function(wheels, self._control if steered else None)
+                    if self.tyre_function == "python"
+                    else self._symbolic_tyre_function(mbs, item, wheels, steer_cubic if steered else None)
+                )
+                functions.append(function)
+                keep_alive += [function, *alive]
+            # The straight function last (recording binds a symbolic function to its item).
+            mbs.SetObjectParameter(item, "forceUserFunction", functions[-1])
+            objects.append((i, item, functions[-1]))
+            if len(functions) == 2:
+                swaps.append((item, functions[1], functions[0]))
+        return objects, swaps, keep_alive
 
     @staticmethod
-    def _python_tyre_function(wheels):
-        """(force user function, []) in Python: the plug-in on floats, one unit's wheels."""
+    def _python_tyre_function(wheels, control: _RunControl | None):
+        """(force user function, []) in Python: the plug-in on floats, one unit's wheels; with a
+        ``control``, the steered wheels' delta is ``control.steer`` evaluated at the function's t
+        (set while a steered run is in progress)."""
         laws = [_float_tyre_law(tyre_model(w.model), w) for w in wheels]
+        if control is None:
 
-        def tyre_forces(mbs, t, item, q, q_t):
-            return _python_tyre_forces(q, q_t, wheels, laws)
+            def tyre_forces(mbs, t, item, q, q_t):
+                return _python_tyre_forces(q, q_t, wheels, laws)
 
-        return tyre_forces, []
+            return tyre_forces, []
+
+        def steered_tyre_forces(mbs, t, item, q, q_t):
+            return _python_tyre_forces(q, q_t, wheels, laws, control.steer.angle(t))
+
+        return steered_tyre_forces, []
 
     @staticmethod
-    def _symbolic_tyre_function(mbs, item, wheels):
-        """(symbolic force user function, its recorded parts to keep alive) for one unit's wheels."""
+    def _symbolic_tyre_function(mbs, item, wheels, steer_cubic: _SteerCubic | None):
+        """(symbolic force user function, its recorded parts to keep alive) for one unit's wheels;
+        with a ``steer_cubic``, the steered wheels' delta is its expression at the function's t."""
         esym = _symbolic_math()
         laws = [_symbolic_tyre_law(tyre_model(w.model), w) for w in wheels]
         # Sized arguments (the stock helper makes empty ones), recorded at a state where every
@@ -509,7 +646,8 @@ class ExudynEngine(Engine):
         recording = esym.GetRecording()
         esym.SetRecording(True)
         try:
-            forces = _symbolic_tyre_forces(arguments["q"], arguments["q_t"], wheels, laws)
+            delta = None if steer_cubic is None else steer_cubic.expression(arguments["t"])
+            forces = _symbolic_tyre_forces(arguments["q"], arguments["q_t"], wheels, laws, delta)
         finally:
             esym.SetRecording(recording)
         function = esym.UserFunction()
@@ -526,7 +664,7 @@ class ExudynEngine(Engine):
             item,
             "None",
         )
-        return function, [forces, arguments, laws]
+        return function, [forces, arguments, laws, delta]
 
     def generalized_tyre_forces(self, coordinates, velocities) -> np.ndarray:
         """The attached tyre user functions evaluated at absolute coordinates and velocities.
@@ -705,6 +843,15 @@ class ExudynEngine(Engine):
         return settings
 
     def _run_impl(self, speed, initial_state, duration, sample_times, budget_s):
+        return self._solve(speed, initial_state, sample_times, budget_s, None)
+
+    def _run_lateral_impl(self, speed, initial_state, duration, sample_times, budget_s, steer):
+        if steer is not None and not isinstance(steer, SteerInput):
+            raise TypeError(f"steer must be a SteerInput or None, got {type(steer).__name__}")
+        return self._solve(speed, initial_state, sample_times, budget_s, steer)
+
+    def _solve(self, speed, initial_state, sample_times, budget_s, steer: SteerInput | None):
+        """One run (module docstring, 5-8), straight ahead for ``steer`` None; the ``_run_impl`` tuple."""
         import exudyn as exu
 
         model, control = self._model, self._control
@@ -725,6 +872,7 @@ class ExudynEngine(Engine):
         solver = exu.MainSolverImplicitSecondOrder()
         failure = ""
         try:
+            self._steer_on(steer, float(sample_times[0]))
             with _interrupt_guard(control):
                 mbs.Assemble()
                 settings = self._settings(float(sample_times[-1]), n_steps, sample_step)
@@ -735,6 +883,7 @@ class ExudynEngine(Engine):
             failure = str(error).strip()
         finally:
             mbs.SetPostStepUserFunction(0)
+            self._steer_off()
         if control.interrupted or "KeyboardInterrupt" in failure:
             # Raised in a user function before the guard was installed, or by a handler of the
             # caller's: an interrupt all the same, never a solver failure.
@@ -749,7 +898,7 @@ class ExudynEngine(Engine):
             "jacobian_evaluations": int(solver.it.newtonJacobiCount),
             "step_s": step,
         }
-        recording = self._recording(sample_times)
+        recording = self._recording(sample_times, steer)
         states = self.common_state(recording.coordinates, recording.velocities)
         self.last_recording, self._last_states = recording, states
         if control.stop_status is Status.DIVERGED:
@@ -762,7 +911,31 @@ class ExudynEngine(Engine):
             return recording.t, states, Status.FAILED, "the sensors missed sample times", cost
         return recording.t, states, Status.COMPLETED, "", cost
 
-    def _recording(self, sample_times: np.ndarray) -> ExudynRecording:
+    def _steer_on(self, steer: SteerInput | None, start_time: float) -> None:
+        """Attach the steered tyre function and its delta for a run with ``steer`` (module
+        docstring, 8); nothing for None."""
+        model = self._model
+        if steer is None:
+            return
+        self._control.steer = steer
+        for item, _, steered in model.steered_tyre_functions:
+            model.mbs.SetObjectParameter(item, "forceUserFunction", steered)
+        if model.steer_cubic is not None:
+            pre_step = model.steer_cubic.pre_step_function(steer)
+            pre_step(model.mbs, start_time)  # the initial accelerations are computed at the start
+            model.mbs.SetPreStepUserFunction(pre_step)
+
+    def _steer_off(self) -> None:
+        """Back to straight ahead, whatever the run did: the next run must not be steered."""
+        model = self._model
+        model.mbs.SetPreStepUserFunction(0)
+        for item, straight, _ in model.steered_tyre_functions:
+            model.mbs.SetObjectParameter(item, "forceUserFunction", straight)
+        self._control.steer = None
+        if model.steer_cubic is not None:
+            model.steer_cubic.clear()
+
+    def _recording(self, sample_times: np.ndarray, steer: SteerInput | None) -> ExudynRecording:
         """The sensors' data of the run, on the sample times (rows past a stop are absent)."""
         model, mbs = self._model, self._model.mbs
 
@@ -773,7 +946,9 @@ class ExudynEngine(Engine):
             return data if data.ndim == 2 and len(data) else np.zeros((0, 4))
 
         coordinate_data = [stored(s) for s in model.coordinate_sensors]
-        n_rows = min(len(d) for d in coordinate_data)
+        velocity_data = [stored(s) for s in model.velocity_sensors]
+        acceleration_data = [stored(s) for s in model.acceleration_sensors]
+        n_rows = min(len(d) for d in coordinate_data + velocity_data + acceleration_data)
         recorded_t = coordinate_data[0][:n_rows, 0]
         # Exudyn accumulates time as a sum of steps; match rows to the requested sample times.
         n_rows = min(n_rows, len(sample_times))
@@ -790,24 +965,56 @@ class ExudynEngine(Engine):
         for j, pair in enumerate(hitch_data):
             for side, data in enumerate(pair):
                 hitches[:, j, side, :] = data[:n_rows, 1:3]
+        t = np.array(sample_times[:n_rows], dtype=float)
         return ExudynRecording(
-            t=np.array(sample_times[:n_rows], dtype=float),
+            t=t,
             coordinates=rows(coordinate_data, 3),
-            velocities=rows([stored(s) for s in model.velocity_sensors], 3),
+            velocities=rows(velocity_data, 3),
+            accelerations=rows(acceleration_data, 3),
             drive_force=-self._speed_constraint_scale * stored(model.multiplier_sensor)[:n_rows, 1],
             hitches=hitches,
+            steer_angle=np.zeros(n_rows) if steer is None else np.asarray(steer.angle(t), dtype=float),
         )
 
-    def _outputs(self, speed: float, states: np.ndarray):
-        """Slip angles and tyre forces from Exudyn's recorded kinematics; the recorded drive force."""
+    def _last_run(self, states: np.ndarray) -> ExudynRecording:
         recording = self.last_recording
         if recording is None or states is not self._last_states:
             raise ValueError("the Exudyn engine computes outputs only for the states of its last run")
+        return recording
+
+    def _outputs(self, speed: float, states: np.ndarray):
+        """Slip angles and tyre forces from Exudyn's recorded kinematics and the run's steer angle
+        (the steered wheels' slip is alpha - delta); the recorded drive force."""
+        recording = self._last_run(states)
         u_x, u_y = self.wheel_velocities(recording.coordinates, recording.velocities)
-        tan_slip = u_y / u_x
+        delta = recording.steer_angle
+        tan_slip = np.column_stack(
+            [_tan_slip(u_x[:, j], u_y[:, j], w, delta, np.tan) for j, w in enumerate(self._wheels)]
+        ).reshape(u_x.shape)
         forces = np.zeros_like(tan_slip)
         for j, wheel in enumerate(self._wheels):
             forces[:, j] = tyre_model(wheel.model).lateral_force(
                 tan_slip[:, j], wheel.load_N, wheel.cornering_stiffness_N_per_rad, wheel.mu
             )
         return np.arctan(tan_slip), forces, recording.drive_force
+
+    def _motion(self, speed: float, times: np.ndarray, states: np.ndarray, steer) -> Motion:
+        """The :class:`Motion` of the last run from Exudyn's nodes: their recorded poses and
+        accelerations (a_y = -sin(psi) X'' + cos(psi) Y'' + a psi'' at a point a [m] ahead of the
+        mass centre on the unit's x axis)."""
+        recording = self._last_run(states)
+        if len(times) != len(recording.t):
+            raise ValueError("the Exudyn engine computes the motion only for the times of its last run")
+        psi, acceleration = recording.coordinates[:, :, 2], recording.accelerations
+        cm = -np.sin(psi) * acceleration[:, :, 0] + np.cos(psi) * acceleration[:, :, 1]
+        axles = [
+            cm[:, i] + (axle.x_m - unit.cm_x_m) * acceleration[:, i, 2]
+            for i, unit in enumerate(self.vehicle.units)
+            for axle in unit.axles
+        ]
+        return Motion(
+            poses=recording.coordinates.copy(),
+            cm_lateral_acceleration=cm,
+            axle_lateral_acceleration=np.column_stack(axles).reshape(len(times), len(axles)),
+            steer_angle=np.zeros(len(times)) if steer is None else np.asarray(steer.angle(times), float),
+        )
