@@ -92,7 +92,11 @@ def lateral_lines(vehicle, document: dict, speed_range: tuple[float, float]) -> 
         if measured is None:
             lines.append(row(name, "no result (the run did not complete; see --json runs)"))
             continue
-        units = ", ".join(f"{unit} {value:.4f}" for unit, value in measured["per_unit"].items())
+        units = ", ".join(
+            f"{unit} {value:.4f}"
+            + (" (one peak)" if measured["peaks"][unit]["rule"] == "single peak" else "")
+            for unit, value in measured["per_unit"].items()
+        )
         lines.append(row(name, f"{measured['damping_ratio']:.4f}  (per unit: {units})"))
     lines.append(
         "  the eigenvalue damping above and the peak ratio differ where several modes respond together"

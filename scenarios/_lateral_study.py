@@ -370,7 +370,9 @@ def pbs_levels(document: dict, speed_mps: float) -> dict:
             "level": offtracking_level(off),
             "limits_m": list(PBS_OFFTRACKING_LEVELS_M),
             "note": "the rule's speed is 100 km/h"
-            + ("" if at_rule_speed else f"; this is {3.6 * speed_mps:.1f} km/h"),
+            + ("" if at_rule_speed else f"; this is {3.6 * speed_mps:.1f} km/h")
+            + "; the lane change here follows its path exactly (the linear model inverted), not the "
+            "rule's driver model, so the level is indicative",
         },
         "rearward_amplification": PBS_RA_NOTE,
     }

@@ -117,6 +117,7 @@ NORMAL_FORM_TESTS = [
     "tests/test_continuation.py",
 ]
 KANE_TESTS = [
+    "tests/test_lateral_measures.py",
     "tests/test_derive_chain_kane.py",
     "tests/test_derive_newton_euler.py",
     *_independent(MODEL, NORMAL_FORM),
@@ -133,15 +134,23 @@ CHAIN_KANE_TESTS = [
     "tests/test_engines_native.py",
     "tests/test_predict_vehicle.py",
 ]
-EXUDYN_TESTS = [*_independent(MODEL), "tests/test_engines_exudyn.py", "tests/test_engines_cross.py"]
+EXUDYN_TESTS = [
+    *_independent(MODEL),
+    "tests/test_engines_exudyn.py",
+    "tests/test_engines_exudyn_lateral.py",
+    "tests/test_engines_cross.py",
+]
 MUJOCO_TESTS = [
     *_independent(MODEL),
     "tests/test_engines_mujoco.py",
     "tests/test_engines_mujoco_plugin.py",
+    "tests/test_engines_mujoco_lateral.py",
     "tests/test_engines_cross.py",
 ]
+LATERAL_TESTS = ["tests/test_lateral_measures.py"]
 PLUGIN_TESTS = [
     "tests/test_engines_mujoco_plugin.py",
+    "tests/test_engines_mujoco_lateral.py",
     "tests/test_engines_mujoco.py",
     *_independent(MODEL),
     "tests/test_engines_cross.py",
@@ -158,6 +167,9 @@ TESTS = {
     "engines/_exudyn.py": EXUDYN_TESTS,
     "engines/_mujoco.py": MUJOCO_TESTS,
     "engines/_mujoco_tyre_plugin.c": PLUGIN_TESTS,
+    "engines/_chain_motion.py": LATERAL_TESTS,
+    "derive/_steer_response.py": LATERAL_TESTS,
+    "derive/_lateral_signals.py": LATERAL_TESTS,
 }
 
 T, L = "engines/_schallamach_turner.py", "scenarios/_static_loads.py"
@@ -358,8 +370,8 @@ MUTANTS = [
            "drive force: sign of v r"),
     # -- the MuJoCo engine plugin (C): kinematics, force application, drive, projection --
     Mutant("P1", PL,
-           "double t = (v + r * w->x) / longitudinal;",
-           "double t = (v + 1.001 * r * w->x) / longitudinal;",
+           ": (v + r * w->x) / longitudinal;",
+           ": (v + 1.001 * r * w->x) / longitudinal;",
            "plugin: tan slip r x x 1.001"),
     Mutant("P2", PL, "moment += w->x * s;", "moment += 1.001 * w->x * s;", "plugin: tyre moment arm x 1.001"),
     Mutant("P3", PL,
@@ -380,6 +392,31 @@ MUTANTS = [
            "plugin: Baumgarte correction with the wrong sign",
            equivalent="the projection after each step leaves u0 - V at rounding (<= 7e-15 m/s, "
            "measured), so the correction a = -+beta (u0 - V) is ~1e-12 m/s^2 of either sign"),
+    Mutant("P7", PL,
+           "((v + r * w->x) * cos_delta - longitudinal * sin_delta) /",
+           "((v + r * w->x) * cos_delta - 1.001 * longitudinal * sin_delta) /",
+           "plugin: steered slip, delta's term x 1.001"),
+    # -- the steer input and the lateral measures (issue 13) --
+    Mutant("X7", EX,
+           "return (u_y - u_x * tan_delta) / (u_x + u_y * tan_delta)",
+           "return (u_y - 1.001 * u_x * tan_delta) / (u_x + u_y * tan_delta)",
+           "exudyn: steered slip, delta's term x 1.001"),
+    Mutant("K6", K,
+           "return (numerator * c - denominator * s) / (denominator * c + numerator * s)",
+           "return (numerator * c - 1.001 * denominator * s) / (denominator * c + numerator * s)",
+           "derive: steered slip, delta's term x 1.001"),
+    Mutant("S1", "engines/_chain_motion.py",
+           "acceleration + x * (omega_rate * ey - omega**2 * ex)",
+           "acceleration + 1.001 * x * (omega_rate * ey - omega**2 * ex)",
+           "native motion: lever arm of a point's acceleration x 1.001"),
+    Mutant("S2", "derive/_steer_response.py",
+           "speed_term[r_row] = self.speed_mps",
+           "speed_term[r_row] = 1.001 * self.speed_mps",
+           "linear model: the V r term of the lateral acceleration x 1.001"),
+    Mutant("S3", "derive/_lateral_signals.py",
+           "ratio = float(np.mean(values[:-2] / values[2:]))",
+           "ratio = float(np.mean(values[:-2] / values[1:-1]))",
+           "peak-ratio rule: A_i / A_i+1 where the rule says A_i / A_i+2"),
     # -- at the goal's threshold: a 1e-4 relative change of K3, K5, the loads, the law's shape --
     Mutant("G1", T,
            "(m.sin(2 * theta) + 2 * theta)",

@@ -119,13 +119,29 @@ def test_at_small_amplitude_the_measures_are_the_linear_predictions():
     document = lateral_study(
         vehicle, 27.78, engines=[make_engine("native", vehicle)], manoeuvres=Manoeuvres().scaled(1e-3)
     ).document
-    # the goal: within 1 % of the linear prediction (measured: ~1e-7; the cubic tyre terms
-    # at 1e-3 of 0.15 g are ~1e-6 relative)
+    # The goal is 1 %; held tighter here, to what the physics allows: the nonlinear terms
+    # grow as the amplitude squared, ~1e-6 relative at 1e-3 of the standard amplitude (measured
+    # 1e-7), and native integrates to rtol 1e-10; 1e-5 leaves a margin of 10 and still fails a
+    # 1e-3 error in the linear model or the engine's kinematics.
     for key in ("rearward_amplification", "rearward_amplification_yaw_rate"):
-        assert document[key]["native"] == pytest.approx(document[key]["linear"], rel=1e-2)
-    assert document["offtracking_m"]["native"] == pytest.approx(document["offtracking_m"]["linear"], rel=1e-2)
+        assert document[key]["native"] == pytest.approx(document[key]["linear"], rel=1e-5)
+    assert document["offtracking_m"]["native"] == pytest.approx(document["offtracking_m"]["linear"], rel=1e-5)
     measured = document["yaw_damping"]["native"]["damping_ratio"]
-    assert measured == pytest.approx(document["yaw_damping"]["linear"]["damping_ratio"], rel=1e-3)
+    assert measured == pytest.approx(document["yaw_damping"]["linear"]["damping_ratio"], rel=1e-5)
+
+
+def test_the_engines_agree_on_the_measures():
+    # The PBS vehicle at 100 km/h with the standard manoeuvres (nonlinear tyres engaged): the
+    # issue's 1e-3 between engines. Measured 7e-5: Exudyn's second-order phase error at 5 ms over
+    # the 15 s pulse run; MuJoCo and native agree to 1e-7.
+    vehicle = load_vehicle(bundled_vehicle("nordic_a_double"))
+    engines = [make_engine(name, vehicle) for name in ("native", "exudyn", "mujoco")]
+    document = lateral_study(vehicle, 27.78, engines=engines).document
+    for key, value in document["agreement"].items():
+        assert value is not None and value <= 1e-3, key
+    assert document["yaw_damping"]["mujoco"]["damping_ratio"] == pytest.approx(
+        document["yaw_damping"]["native"]["damping_ratio"], rel=1e-6
+    )
 
 
 def test_peak_ratio_damping_is_the_eigenvalue_damping_where_one_mode_dominates():
