@@ -12,7 +12,10 @@ One verdict per cross-check the batch's studies allow, per loading:
 - ``engine_agreement``: per simulated case (loading, speed, disturbance), every engine's history
   of the articulations vs native's (else the first full engine's): gated for the full engines,
   within a bound per engine pair from each integrator's error model
-  (:func:`._verdicts.engine_tolerance`), a finding for the truncated ones.
+  (:func:`._verdicts.engine_tolerance`), a finding for the truncated ones;
+- ``lateral_agreement``: per lateral run (loading, speed), each engine's yaw damping, rearward
+  amplification (both kinds) and offtracking vs native's (else the first engine's), within 1e-3
+  relative (gated).
 
 A gated study whose run ended without its answer (failed, timed out, inconclusive) is a failed
 verdict saying so; a run that does not apply (e.g. an onset on a stable loading) gives none.
@@ -36,6 +39,8 @@ from ._verdicts import (
     AUTO_RELATIVE_TOLERANCE,
     AUTO_WHY,
     FIG5_WHY,
+    LATERAL_RELATIVE_TOLERANCE,
+    LATERAL_WHY,
     THEORY_RELATIVE_TOLERANCE,
     THEORY_WHY,
     Verdict,
@@ -507,6 +512,65 @@ def _engine_verdicts(batch: _Batch) -> list[Verdict]:
     return verdicts
 
 
+LATERAL_MEASURES = (
+    ("yaw damping (peak ratio)", "", lambda d, e: (d["yaw_damping"].get(e) or {}).get("damping_ratio")),
+    ("rearward amplification", "", lambda d, e: d["rearward_amplification"].get(e)),
+    ("rearward amplification (yaw rate)", "", lambda d, e: d["rearward_amplification_yaw_rate"].get(e)),
+    ("offtracking", "m", lambda d, e: d["offtracking_m"].get(e)),
+)
+"""(name, unit, (document, engine) -> the engine's figure) of each measure a lateral run compares."""
+
+
+def _lateral_verdicts(batch: _Batch) -> list[Verdict]:
+    """Each engine's lateral measures vs native's (else the first engine's), per lateral run."""
+    verdicts = []
+    for record in batch.of("lateral"):
+        engines = list(record["parameters"].get("engines") or [])
+        if len(engines) < 2:
+            continue
+        reference = "native" if "native" in engines else engines[0]
+        document = record["document"]
+        for engine in engines:
+            if engine == reference:
+                continue
+            for name, unit, figure in LATERAL_MEASURES:
+                make = batch.verdict(
+                    record,
+                    speed_text(record),
+                    check=f"{engine} vs {reference}: {name}",
+                    kind="lateral_agreement",
+                    unit=unit,
+                    difference_of=f"|{name} - {name} ({reference})| / |{name} ({reference})|",
+                    tolerance=LATERAL_RELATIVE_TOLERANCE,
+                    tolerance_why=LATERAL_WHY,
+                    engine=engine,
+                )
+                if not document.get("yaw_damping"):  # the run failed before measuring
+                    verdicts.append(_no_answer(make, record))
+                    continue
+                ours, theirs = figure(document, engine), figure(document, reference)
+                if ours is None or theirs is None:
+                    runs = document.get("runs") or {}
+                    why = "; ".join(
+                        f"{e} {r['steer']}: {r['status']} ({r['message']})"
+                        for e in (engine, reference)
+                        for r in runs.get(e, [])
+                        if r["status"] != "completed"
+                    )
+                    verdicts.append(make(passed=False, note=f"no answer: {why or 'a run did not complete'}"))
+                    continue
+                difference = abs(ours - theirs) / abs(theirs) if theirs else abs(ours - theirs)
+                verdicts.append(
+                    make(
+                        measured=ours,
+                        reference=theirs,
+                        difference=difference,
+                        passed=difference <= LATERAL_RELATIVE_TOLERANCE,
+                    )
+                )
+    return verdicts
+
+
 def batch_verdicts(
     records: Sequence[dict], arrays_of: Callable[[str], dict], *, vary: dict | None = None
 ) -> list[Verdict]:
@@ -521,6 +585,7 @@ def batch_verdicts(
         + _fold_verdicts(batch)
         + _fig5_verdicts(batch)
         + _engine_verdicts(batch)
+        + _lateral_verdicts(batch)
     )
 
 

@@ -90,7 +90,7 @@ def lateral_lines(vehicle, document: dict, speed_range: tuple[float, float]) -> 
     for name in sources:
         measured = document["yaw_damping"][name]
         if measured is None:
-            lines.append(row(name, "no result (the run did not complete; see --json runs)"))
+            lines.append(row(name, "no result (see the notes below)"))
             continue
         units = ", ".join(
             f"{unit} {value:.4f}"
@@ -107,7 +107,9 @@ def lateral_lines(vehicle, document: dict, speed_range: tuple[float, float]) -> 
     )
     for name in sources:
         value, yaw = ra[name], ra_yaw[name]
-        lines.append(row(name, "no result" if value is None else f"{value:.4f}  {yaw:.4f}"))
+        lines.append(
+            row(name, "no result (see the notes below)" if value is None else f"{value:.4f}  {yaw:.4f}")
+        )
     frequencies, gains = (
         document["frequency_response"]["frequency_hz"],
         document["frequency_response"]["gain_ratio"],
@@ -117,25 +119,34 @@ def lateral_lines(vehicle, document: dict, speed_range: tuple[float, float]) -> 
         f"  steady-state gain ratio (linear): largest {gains[k]:.4f} at {frequencies[k]:.2f} Hz over "
         f"{frequencies[0]:g}-{frequencies[-1]:g} Hz"
     )
-    lines.append(f"high-speed transient offtracking [m] ({manoeuvres['lane_change']['name']}):")
+    lane = manoeuvres["lane_change"]
+    lines.append(
+        f"high-speed transient offtracking [m] ({'no lane change' if lane is None else lane['name']}):"
+    )
     for name in sources:
         value = document["offtracking_m"][name]
-        lines.append(row(name, "no result" if value is None else f"{value:.4f}"))
-    agreement = document["agreement"]
-    if agreement["yaw_damping"] is not None:
-        worst = max(v for v in agreement.values() if v is not None)
-        lines.append(f"engines agree to {worst:.2g} (largest relative difference of any measure)")
+        lines.append(row(name, "no result (see the notes below)" if value is None else f"{value:.4f}"))
+    agreement = [v for v in document["agreement"].values() if v is not None]
+    if agreement:
+        lines.append(f"engines agree to {max(agreement):.2g} (largest relative difference of any measure)")
     pbs = document["pbs"]
     damping = pbs["yaw_damping"]
-    verdict = "passes" if damping["passes"] else "fails"
-    lines.append(
-        f"PBS ({pbs['from']}): yaw damping {damping['value']:.3f} {verdict} >= {damping['limit']:g} "
-        f"({damping['note']})"
-    )
+    if damping["value"] is None:
+        lines.append("PBS: yaw damping not measured (see the notes below)")
+    else:
+        verdict = "passes" if damping["passes"] else "fails"
+        lines.append(
+            f"PBS ({damping['from']}): yaw damping {damping['value']:.3f} {verdict} >= {damping['limit']:g} "
+            f"({damping['note']})"
+        )
     off = pbs["offtracking"]
-    level = "no level" if off["level"] is None else f"level {off['level']}"
-    lines.append(f"PBS ({pbs['from']}): offtracking {off['value_m']:.3f} m: {level} ({off['note']})")
+    if off["value_m"] is None:
+        lines.append("PBS: offtracking not measured (see the notes below)")
+    else:
+        level = "no level" if off["level"] is None else f"level {off['level']}"
+        lines.append(f"PBS ({off['from']}): offtracking {off['value_m']:.3f} m: {level} ({off['note']})")
     lines.append(f"PBS: rearward amplification {pbs['rearward_amplification']}")
+    lines += [f"note: {note}" for note in document["notes"]]
     return lines
 
 

@@ -224,13 +224,25 @@ def lateral_study(
         manoeuvres.sine_peak_mps2,
         manoeuvres.sine_record_s,
     )
-    lane = model.lane_change(manoeuvres.lane_change_frequency_hz, manoeuvres.lane_change_peak_mps2)
+    notes = []
+    if analysis.damping_ratio_min is not None and analysis.damping_ratio_min < 0:
+        notes.append(
+            f"unstable at {speed_mps:g} m/s (least damping {analysis.damping_ratio_min:.3g} < 0, above V_c): "
+            "the measured figures describe a growing oscillation over each run's length"
+        )
+    try:
+        lane = model.lane_change(manoeuvres.lane_change_frequency_hz, manoeuvres.lane_change_peak_mps2)
+    except ValueError as reason:  # no open-loop path following at this speed: no offtracking
+        lane = None
+        notes.append(f"no offtracking: {reason}")
     lane_end = 1.0 / manoeuvres.lane_change_frequency_hz
-    lane_record = lane_end + manoeuvres.lane_change_after_s
     step = manoeuvres.sample_step_s
     # pbs-assess's 0.25 deg/s belongs to its 0.2 g pulse: scaled with the pulse (the response is
     # nearly linear in it), so that a smaller pulse is read the same way
     threshold = PBS_YAW_RATE_THRESHOLD_RAD_S * manoeuvres.pulse_peak_mps2 / (0.2 * G)
+    plan = [("pulse", pulse, manoeuvres.pulse_record_s), ("single_sine", sine, manoeuvres.sine_record_s)]
+    if lane is not None:
+        plan.append(("lane_change", lane, lane_end + manoeuvres.lane_change_after_s))
 
     def linear(steer, duration):
         response = model.response(steer, duration)
@@ -238,28 +250,24 @@ def lateral_study(
         full = linear_signals(response)
         return Signals(*(np.asarray(a)[::every] for a in full.__dict__.values()))
 
-    signals = {
-        "linear": (
-            linear(pulse, manoeuvres.pulse_record_s),
-            linear(sine, manoeuvres.sine_record_s),
-            linear(lane, lane_record),
-        )
-    }
+    signals = {"linear": {name: linear(steer, duration) for name, steer, duration in plan}}
     runs = {}
     start = np.zeros(2 * len(vehicle.units))
     for engine in engines:
-        results = [
-            engine.run(speed_mps, start, duration, sample_step=step, steer=steer, budget_s=budget_s)
-            for steer, duration in (
-                (pulse, manoeuvres.pulse_record_s),
-                (sine, manoeuvres.sine_record_s),
-                (lane, lane_record),
-            )
-        ]
+        results = {
+            name: engine.run(speed_mps, start, duration, sample_step=step, steer=steer, budget_s=budget_s)
+            for name, steer, duration in plan
+        }
         runs[engine.name] = results
-        failed = [r for r in results if r.status.value != "completed"]
-        if not failed:
-            signals[engine.name] = tuple(run_signals(vehicle, r) for r in results)
+        # a manoeuvre whose run did not complete gives no figure (null), its summary says why
+        signals[engine.name] = {
+            name: run_signals(vehicle, r) for name, r in results.items() if r.status.value == "completed"
+        }
+        notes += [
+            f"{engine.name}, {name}: {r.status.value}: {r.message}"
+            for name, r in results.items()
+            if r.status.value != "completed"
+        ]
 
     frequencies = (
         np.linspace(0.1, 1.0, 91) if frequencies_hz is None else np.asarray(frequencies_hz, dtype=float)
@@ -274,7 +282,9 @@ def lateral_study(
         "manoeuvres": {
             "pulse": {"name": pulse.name, "peak_steer_rad": float(np.max(np.abs(pulse.angles_rad)))},
             "single_sine": {"name": sine.name, "peak_steer_rad": float(np.max(np.abs(sine.angles_rad)))},
-            "lane_change": {
+            "lane_change": None
+            if lane is None
+            else {
                 "name": lane.name,
                 "peak_steer_rad": float(np.max(np.abs(lane.angles_rad))),
                 "steer_duration_s": lane.duration_s,
@@ -293,36 +303,38 @@ def lateral_study(
         },
         "offtracking_m": {},
         "runs": {
-            name: [
-                r.summary() | {"steer": s}
-                for r, s in zip(results, ("pulse", "single_sine", "lane_change"), strict=True)
-            ]
+            name: [r.summary() | {"steer": manoeuvre} for manoeuvre, r in results.items()]
             for name, results in runs.items()
         },
+        "notes": notes,
     }
-    for source, (pulse_signals, sine_signals, lane_signals) in signals.items():
-        document["yaw_damping"][source] = yaw_damping(pulse_signals, names, threshold)
-        acceleration, yaw = rearward_amplification(sine_signals, steered)
+    for source, by in signals.items():
+        try:
+            damping = yaw_damping(by["pulse"], names, threshold) if "pulse" in by else None
+        except ValueError as reason:  # e.g. no peak above the threshold
+            damping = None
+            notes.append(f"{source}: no yaw damping: {reason}")
+        document["yaw_damping"][source] = damping
+        acceleration, yaw = (
+            rearward_amplification(by["single_sine"], steered) if "single_sine" in by else (None, None)
+        )
         document["rearward_amplification"][source] = acceleration
         document["rearward_amplification_yaw_rate"][source] = yaw
-        document["offtracking_m"][source] = offtracking(lane_signals, steered, lane_end)
-    for name in runs:
-        if name not in signals:
-            for key in (
-                "yaw_damping",
-                "rearward_amplification",
-                "rearward_amplification_yaw_rate",
-                "offtracking_m",
-            ):
-                document[key][name] = None
+        lane_signals = by.get("lane_change")
+        document["offtracking_m"][source] = (
+            None if lane_signals is None else offtracking(lane_signals, steered, lane_end)
+        )
     document["agreement"] = engine_agreement(document, [name for name in signals if name != "linear"])
     document["pbs"] = pbs_levels(document, speed_mps)
     arrays = {}
-    for source, (pulse_signals, _, lane_signals) in signals.items():
-        arrays["pulse_t_s"], arrays["lane_t_s"] = pulse_signals.t, lane_signals.t
-        arrays[f"{source}_pulse_yaw_rates"] = pulse_signals.yaw_rates
-        arrays[f"{source}_lane_steered_y_m"] = lane_signals.axle_lateral_position[:, steered]
-        arrays[f"{source}_lane_last_y_m"] = lane_signals.axle_lateral_position[:, -1]
+    for source, by in signals.items():
+        if "pulse" in by:
+            arrays["pulse_t_s"] = by["pulse"].t
+            arrays[f"{source}_pulse_yaw_rates"] = by["pulse"].yaw_rates
+        if "lane_change" in by:
+            arrays["lane_t_s"] = by["lane_change"].t
+            arrays[f"{source}_lane_steered_y_m"] = by["lane_change"].axle_lateral_position[:, steered]
+            arrays[f"{source}_lane_last_y_m"] = by["lane_change"].axle_lateral_position[:, -1]
     if damping_curve_speeds_mps is not None:
         speeds = np.asarray(damping_curve_speeds_mps, dtype=float)
         arrays["damping_curve_speed_mps"] = speeds
@@ -334,13 +346,13 @@ def engine_agreement(document: dict, engines: list[str]) -> dict:
     """The largest relative difference between any two engines of each measured figure."""
     out = {}
     figures = {
-        "yaw_damping": lambda name: document["yaw_damping"][name]["damping_ratio"],
+        "yaw_damping": lambda name: (document["yaw_damping"][name] or {}).get("damping_ratio"),
         "rearward_amplification": lambda name: document["rearward_amplification"][name],
         "rearward_amplification_yaw_rate": lambda name: document["rearward_amplification_yaw_rate"][name],
         "offtracking_m": lambda name: document["offtracking_m"][name],
     }
     for key, value in figures.items():
-        values = [value(name) for name in engines]
+        values = [v for v in (value(name) for name in engines) if v is not None]
         if len(values) >= 2:
             scale = max(abs(v) for v in values)
             out[key] = (max(values) - min(values)) / scale if scale > 0 else 0.0
@@ -350,27 +362,36 @@ def engine_agreement(document: dict, engines: list[str]) -> dict:
 
 
 def pbs_levels(document: dict, speed_mps: float) -> dict:
-    """What the PBS levels say of the measured (else the linear) figures at this speed."""
-    sources = [name for name in document["yaw_damping"] if name != "linear" and document["yaw_damping"][name]]
-    source = sources[0] if sources else "linear"
-    damping = document["yaw_damping"][source]["damping_ratio"]
-    off = document["offtracking_m"][source]
-    at_rule_speed = math.isclose(speed_mps, 100 / 3.6, abs_tol=0.05)
+    """What the PBS levels say of each measure at this speed, from the first engine that measured
+    it (else the linear model); ``passes`` / ``level`` None where nothing measured it."""
+
+    def first(values: dict):
+        """(source, value): the first engine's figure, else the linear model's, else (None, None)."""
+        ordered = [name for name in values if name != "linear"] + ["linear"]
+        return next(((name, values[name]) for name in ordered if values.get(name) is not None), (None, None))
+
+    damping_from, damping = first(
+        {name: (value or {}).get("damping_ratio") for name, value in document["yaw_damping"].items()}
+    )
+    off_from, off = first(document["offtracking_m"])
+    speed_note = "the rule's speed is 100 km/h" + (
+        "" if math.isclose(speed_mps, 100 / 3.6, abs_tol=0.05) else f"; this is {3.6 * speed_mps:.1f} km/h"
+    )
     return {
-        "from": source,
+        "from": damping_from,
         "yaw_damping": {
+            "from": damping_from,
             "value": damping,
             "limit": PBS_YAW_DAMPING_MIN,
-            "passes": damping >= PBS_YAW_DAMPING_MIN,
-            "note": "the rule's speed is 100 km/h"
-            + ("" if at_rule_speed else f"; this is {3.6 * speed_mps:.1f} km/h"),
+            "passes": None if damping is None else damping >= PBS_YAW_DAMPING_MIN,
+            "note": speed_note,
         },
         "offtracking": {
+            "from": off_from,
             "value_m": off,
-            "level": offtracking_level(off),
+            "level": None if off is None else offtracking_level(off),
             "limits_m": list(PBS_OFFTRACKING_LEVELS_M),
-            "note": "the rule's speed is 100 km/h"
-            + ("" if at_rule_speed else f"; this is {3.6 * speed_mps:.1f} km/h")
+            "note": speed_note
             + "; the lane change here follows its path exactly (the linear model inverted), not the "
             "rule's driver model, so the level is indicative",
         },

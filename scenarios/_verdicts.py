@@ -126,6 +126,15 @@ def engine_tolerance(engine: str, reference: str, omega_rad_s: float, span_s: fl
 
 THEORY_RELATIVE_TOLERANCE = 0.05
 """Bound on |truncated theory / full equations - 1| that marks where the theory stops being useful."""
+LATERAL_RELATIVE_TOLERANCE = 1e-3
+"""Bound on the relative difference of a lateral measure between two engines (issue 13's goal)."""
+
+LATERAL_WHY = (
+    "issue 13's goal for the measured yaw damping, rearward amplification and offtracking: the "
+    "engines run the same steer table, so they differ only by their integrators' errors (measured "
+    "<= 8e-5 on the PBS A-double, Exudyn's generalized-alpha at 5 ms; MuJoCo vs native 1.5e-7)"
+)
+
 THEORY_WHY = (
     "not a precision bound: the truncated form is only asymptotically right (exact as the amplitude "
     "goes to 0, its error growing with |V - V_c| and the amplitude); 5 % marks where it stops being "

@@ -255,3 +255,62 @@ def test_the_lateral_command_prints_every_measure_and_its_json_the_documented_ke
         bad.stderr.strip()
         == "--engines warp: must be a comma-separated list of native, exudyn, mujoco, or none"
     )
+
+
+def test_a_run_that_does_not_complete_gives_no_figure_and_says_why():
+    vehicle = load_vehicle(bundled_vehicle("tractor_semitrailer"))
+    # a budget no run can meet: every engine run times out after its first chunk
+    document = lateral_study(vehicle, 22.0, engines=[make_engine("native", vehicle)], budget_s=1e-9).document
+    assert document["yaw_damping"]["native"] is None and document["offtracking_m"]["native"] is None
+    assert document["rearward_amplification"]["native"] is None
+    assert document["yaw_damping"]["linear"] is not None  # the predictions stand
+    assert any(note.startswith("native, pulse: timeout: the wall-clock budget") for note in document["notes"])
+    assert [run["status"] for run in document["runs"]["native"]] == ["timeout"] * 3
+    assert document["pbs"]["yaw_damping"]["from"] == "linear"
+
+
+def test_above_the_zero_damping_speed_the_measures_say_so_and_no_lane_change_is_invented():
+    vehicle = load_vehicle(bundled_vehicle("tractor_semitrailer"))
+    document = lateral_study(vehicle, 45.0, manoeuvres=Manoeuvres().scaled(1e-3)).document
+    assert document["damping_ratio_min"] < 0
+    assert document["notes"][0].startswith("unstable at 45 m/s")
+    assert "no open-loop lane change exists" in document["notes"][1]
+    assert document["manoeuvres"]["lane_change"] is None and document["offtracking_m"]["linear"] is None
+    assert document["yaw_damping"]["linear"]["damping_ratio"] < 0
+
+
+LATERAL_SCENARIO = """
+name = "lat"
+vehicle = "VEHICLE"
+[lateral]
+engines = ["native", "mujoco"]
+speeds_mps = [22.0]
+budget_s = BUDGET
+"""
+
+
+def test_a_lateral_batch_keeps_a_timed_out_run_and_its_verdict_fails(tmp_path):
+    scenario = tmp_path / "lat.toml"
+    vehicle = str(bundled_vehicle("tractor_semitrailer"))
+    scenario.write_text(LATERAL_SCENARIO.replace("VEHICLE", vehicle).replace("BUDGET", "1e-9"))
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "combistab.scenarios"]
+    done = subprocess.run([*command, "run", str(scenario), "--out", str(out)], capture_output=True, text=True)
+    record = json.loads((out / "runs" / "lateral__V=22.json").read_text())
+    assert record["status"] == "timeout", done.stdout + done.stderr
+    verdicts = json.loads((out / "verdicts.json").read_text())["verdicts"]
+    lateral = [v for v in verdicts if v["kind"] == "lateral_agreement"]
+    assert len(lateral) == 4 and all(
+        v["pass"] is False and v["note"].startswith("no answer") for v in lateral
+    )
+    gate = subprocess.run([*command, "check", str(out)], capture_output=True, text=True)
+    assert gate.returncode == 3, gate.stdout + gate.stderr
+    bad = tmp_path / "bad.toml"
+    bad.write_text(
+        LATERAL_SCENARIO.replace("VEHICLE", vehicle).replace("BUDGET", "1").replace('"mujoco"', '"truncated"')
+    )
+    refused = subprocess.run(
+        [*command, "run", str(bad), "--out", str(tmp_path / "o2")], capture_output=True, text=True
+    )
+    assert refused.returncode == 2
+    assert "bad.toml: lateral.engines: " in refused.stderr and "engines with a steer input" in refused.stderr
