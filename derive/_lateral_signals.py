@@ -9,11 +9,13 @@ where the samples fall (the error of the sampled maximum, (omega dt)^2 / 8 of th
 6e-5 at 0.4 Hz and 10 ms, becomes O((omega dt)^4)).
 
 Peak-ratio damping follows the PBS tool pbs-assess (``YawD_solve.m``): half-cycle peaks from the
-first whose |value| reaches ``threshold``; peaks below 5 % of that first one dropped; with six or
-more peaks A = mean(A_i / A_(i+2)) and zeta = ln A / sqrt(4 pi^2 + ln^2 A), with fewer
+first whose signed value reaches ``threshold`` (pbs-assess's pulse is to the left; ``direction``
+-1 reads a pulse to the right the same way); peaks below 5 % of that first one dropped; with six
+or more peaks A = mean(A_i / A_(i+2)) and zeta = ln A / sqrt(4 pi^2 + ln^2 A), with fewer
 A = mean(A_i / A_(i+1)) and zeta = ln A / sqrt(pi^2 + ln^2 A); a single peak gives 1 (pbs-assess's
-value: nothing oscillates). pbs-assess compares the signed value with the threshold; here |value|,
-so that a pulse to either side gives the same figure.
+value: nothing oscillates). The sign matters: a small swing to the other side before the main
+response, if it reached the threshold in |value|, would become A_1 and keep a long tail of small
+peaks (the A-double's dolly: 0.136 instead of 0.070).
 """
 
 from __future__ import annotations
@@ -78,11 +80,13 @@ class PeakRatioDamping:
         }
 
 
-def peak_ratio_damping(t, signal, *, threshold: float) -> PeakRatioDamping:
-    """The PBS peak-ratio damping of ``signal`` (see the module docstring); ValueError when no
-    peak reaches ``threshold``."""
+def peak_ratio_damping(t, signal, *, threshold: float, direction: float = 1.0) -> PeakRatioDamping:
+    """The PBS peak-ratio damping of ``signal`` (see the module docstring): counted from the first
+    peak with ``direction * value >= threshold`` (``direction`` +1 for a pulse to the left, -1 to
+    the right); ValueError when no peak reaches it."""
     peaks = half_cycle_peaks(t, signal)
-    first = next((i for i, (_, value) in enumerate(peaks) if abs(value) >= threshold), None)
+    side = 1.0 if direction >= 0 else -1.0
+    first = next((i for i, (_, value) in enumerate(peaks) if side * value >= threshold), None)
     if first is None:
         raise ValueError(f"no half-cycle peak reaches the threshold {threshold:g}: the signal is too small")
     reference = abs(peaks[first][1])

@@ -279,6 +279,9 @@ class Engine:
         state = _check_state(initial_state, len(self.state_names))
         # k * sample_step up to the duration (rounding may not carry a sample past it).
         samples = sample_step * np.arange(int(np.floor(duration / sample_step + 1e-9)) + 1)
+        # the last sample may land a rounding past the duration (3152.9999999999 steps counted as
+        # 3153): it is the duration itself, which integrators' time spans must hold
+        samples = np.minimum(samples, duration)
         return state, samples
 
     def _result(self, speed: float, raw, wall: float, outputs: bool) -> RunResult:

@@ -29,6 +29,7 @@ from ._recording_cases import (
     simulation_cases,
 )
 from ._recording_cases import angles as _angles
+from ._recording_lateral import lateral_tab
 
 OVERVIEW_ROWS = 4
 """Cases (or speeds of a sweep) shown in the overview; all are in the loading tabs."""
@@ -276,6 +277,11 @@ def batch_blueprint(results, *, active_tab: int | str | None = None):
         name="overview",
     )
     tabs = [main]
+    lateral = lateral_tab(results)
+    if lateral is not None:
+        # a batch of lateral runs alone opens on them (its overview has nothing else to show)
+        alone = not (cases or fig5_engines or results.of("predict") or results.of("cycles"))
+        tabs.insert(0 if alone else 1, lateral)
     vehicles: dict = {}
     for loading in loadings:
         of_loading = [c for c in cases if c.loading == loading]

@@ -51,6 +51,7 @@ from ._recording_cases import (
 )
 from ._recording_colours import engine_rgb, shade
 from ._recording_diagrams import log_bifurcation, log_eigenvalues
+from ._recording_lateral import log_lateral
 
 ENVELOPE_GREY = (160, 160, 160)
 
@@ -368,6 +369,7 @@ def _write_batch_rrd(results, path: Path, active_tab=None) -> None:
         if run.status == "completed" and _fig5_cases(run):
             _log_fig5(rec, results, run)
     log_eigenvalues(rec, results)
+    log_lateral(rec, results)
     _log_runs(rec, results)
     vehicles: dict = {}
     for parts in (("top view",), ("signals",)):

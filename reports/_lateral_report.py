@@ -19,7 +19,6 @@ from ._markdown import _table
 from ._plots import ENGINE_COLOURS, _figure, _save
 
 LINEAR_COLOUR = "black"
-PBS_YAW_DAMPING_MIN = 0.15
 MAX_PATH_PANELS = 6
 """Lane-change panels drawn at most (the speeds nearest 100 km/h first); the table has every speed."""
 
@@ -88,7 +87,8 @@ def damping_over_speed(results, path: Path) -> Path | None:
     for zero in zero_damping:
         if low <= 3.6 * zero <= high:
             ax.axvline(3.6 * zero, color="tab:red", linestyle=":", label="zero-damping speed V_c")
-    ax.axhline(PBS_YAW_DAMPING_MIN, color="tab:gray", linestyle="--", label="PBS level (at 100 km/h)")
+    limit = runs[0].document["pbs"]["yaw_damping"]["limit"]
+    ax.axhline(limit, color="tab:gray", linestyle="--", label="PBS level (at 100 km/h)")
     title = "Yaw damping: eigenvalues vs PBS peak ratio after a pulse steer"
     off = [z for z in zero_damping if not low <= 3.6 * z <= high]
     if off:
@@ -230,8 +230,8 @@ def lateral_markdown(results) -> list[str]:
         + ("none in the searched range" if zero is None else f"{zero:.3f} m/s ({3.6 * zero:.1f} km/h)")
         + ".",
         "- Eigenvalue damping is that of the least damped mode; the PBS peak ratio reads the yaw rate "
-        "of each unit after a pulse, where every mode responds at once: with close modes (an A-double "
-        "has three between 0.35 and 0.5 Hz) the peaks beat, and the two differ. The linear model's own "
+        "of each unit after a pulse, where every mode responds at once: with close modes the peaks "
+        "beat, and the two differ. The linear model's own "
         "peak ratio shows how much of a difference is the rule and how much the nonlinear tyres.",
         "- Rearward amplification: the PBS limit is 5.7 x the static rollover threshold, which a "
         "model without roll cannot give: not judged. RA here is the rearmost unit's mass centre over "
@@ -239,4 +239,8 @@ def lateral_markdown(results) -> list[str]:
         "- The PBS levels apply at 100 km/h; rows at other speeds are shown for the trend.",
         "",
     ]
+    noted = [(run, note) for run in runs for note in run.document.get("notes") or []]
+    if noted:
+        lines += ["Notes (a null figure, a run outside the model's range, an unstable speed):", ""]
+        lines += [f"- {3.6 * run.document['speed_mps']:.1f} km/h: {note}" for run, note in noted] + [""]
     return lines

@@ -16,14 +16,8 @@ from ._cli_arguments import finite_number, speed_range_option
 from ._cli_batch import EXIT_OK
 from ._json_output import json_text
 from ._problems import InvalidInputError
+from ._scenario import LATERAL_ENGINES, LATERAL_MAX_SPEED_MPS, LATERAL_SPEED_RANGE_MPS
 from ._vehicle_file import load_vehicle
-
-LATERAL_ENGINES = ("native", "exudyn", "mujoco")
-"""The engines ``--engines`` may name (those with a steer input), the default all of them."""
-
-MAX_SPEED_MPS = 1000.0
-"""The highest ``--speed`` [m/s] taken (3600 km/h): A(V) is finite far beyond, but no road
-vehicle's modes are asked for there."""
 
 
 def add_lateral_parser(commands) -> argparse.ArgumentParser:
@@ -37,9 +31,9 @@ def add_lateral_parser(commands) -> argparse.ArgumentParser:
     )
     lateral.add_argument(
         "--speed-range",
-        default="1:60",
+        default=":".join(f"{v:g}" for v in LATERAL_SPEED_RANGE_MPS),
         metavar="LOW:HIGH",
-        help="speeds searched for the zero-damping speed V_c, m/s (default 1:60)",
+        help="speeds searched for the zero-damping speed V_c, m/s (default 1:150, as a [lateral] study's)",
     )
     lateral.add_argument(
         "--engines",
@@ -171,7 +165,9 @@ def run_lateral(args: argparse.Namespace) -> int:
     from ._lateral_study import lateral_study
 
     speed = finite_number("--speed", args.speed, unit="m/s", above=0.0)
-    finite_number("--speed", speed, unit="m/s", at_most=MAX_SPEED_MPS, why="far beyond any road vehicle")
+    finite_number(
+        "--speed", speed, unit="m/s", at_most=LATERAL_MAX_SPEED_MPS, why="far beyond any road vehicle"
+    )
     speed_range = speed_range_option(args.speed_range)
     names = engine_names(args.engines)
     vehicle = load_vehicle(args.file)

@@ -134,12 +134,15 @@ def run_signals(vehicle, result) -> Signals:
     )
 
 
-def yaw_damping(signals: Signals, unit_names, threshold: float) -> dict:
+def yaw_damping(signals: Signals, unit_names, threshold: float, direction: float) -> dict:
     """``{damping_ratio, per_unit, peaks, articulation}`` of a pulse-steer response, yaw-rate peaks
-    counted from the first reaching ``threshold`` [rad/s]."""
+    counted from the first reaching ``threshold`` [rad/s] on the pulse's side (``direction`` +1:
+    to the left)."""
     per_unit, peaks = {}, {}
     for i, name in enumerate(unit_names):
-        measured = peak_ratio_damping(signals.t, signals.yaw_rates[:, i], threshold=threshold)
+        measured = peak_ratio_damping(
+            signals.t, signals.yaw_rates[:, i], threshold=threshold, direction=direction
+        )
         per_unit[name] = measured.damping_ratio
         peaks[name] = measured.document()
     articulation = {}
@@ -147,7 +150,9 @@ def yaw_damping(signals: Signals, unit_names, threshold: float) -> dict:
         angle = signals.articulation[:, j]
         largest = float(np.max(np.abs(angle)))
         if largest > 0:
-            measured = peak_ratio_damping(signals.t, angle, threshold=0.05 * largest)
+            # an articulation swings first against the pulse or with it: read from its largest side
+            side = float(np.sign(angle[np.argmax(np.abs(angle))]))
+            measured = peak_ratio_damping(signals.t, angle, threshold=0.05 * largest, direction=side)
             articulation[f"phi_{j + 1}"] = measured.damping_ratio
     return {
         "damping_ratio": min(per_unit.values()),
@@ -172,6 +177,24 @@ def offtracking(signals: Signals, steered_axle: int, end_s: float) -> float:
     k = int(np.argmin(np.abs(signals.t - end_s)))
     final = float(signals.axle_lateral_position[k, steered_axle])
     return overshoot(signals.axle_lateral_position[:, -1], final)
+
+
+def steered_to_last_axle_m(vehicle) -> float:
+    """Distance [m] from the (first) steered axle to the last axle along the straight chain."""
+    position, x_last = 0.0, None
+    for i, unit in enumerate(vehicle.units):
+        origin = position
+        x_last = origin + unit.axles[-1].x_m
+        if i == 0:
+            x_steered = origin + unit.axles[vehicle.steered_axles[0]].x_m
+        if unit.rear_hitch_x_m is not None:
+            position = origin + unit.rear_hitch_x_m
+    return x_steered - x_last
+
+
+UNFINISHED_OFFTRACKING_M = 0.01
+"""An overshoot below -1 cm means the last axle never reached the steered axle's final lateral
+position in the run: no figure (a value of -1 cm to 0 is a settled approach from below: 0)."""
 
 
 def offtracking_level(value_m: float) -> int | None:
@@ -240,9 +263,14 @@ def lateral_study(
     # pbs-assess's 0.25 deg/s belongs to its 0.2 g pulse: scaled with the pulse (the response is
     # nearly linear in it), so that a smaller pulse is read the same way
     threshold = PBS_YAW_RATE_THRESHOLD_RAD_S * manoeuvres.pulse_peak_mps2 / (0.2 * G)
+    direction = 1.0 if np.max(pulse.angles_rad) >= -np.min(pulse.angles_rad) else -1.0  # the pulse's side
     plan = [("pulse", pulse, manoeuvres.pulse_record_s), ("single_sine", sine, manoeuvres.sine_record_s)]
     if lane is not None:
-        plan.append(("lane_change", lane, lane_end + manoeuvres.lane_change_after_s))
+        # the last axle passes the end of the lane change (where the steered axle was at its
+        # end) length / V later; its overshoot comes after that
+        length = steered_to_last_axle_m(vehicle)
+        record = lane_end + length / speed_mps + manoeuvres.lane_change_after_s
+        plan.append(("lane_change", lane, step * math.ceil(record / step - 1e-9)))  # whole samples
 
     def linear(steer, duration):
         response = model.response(steer, duration)
@@ -252,6 +280,7 @@ def lateral_study(
 
     signals = {"linear": {name: linear(steer, duration) for name, steer, duration in plan}}
     runs = {}
+    outside: dict[str, str] = {}  # "engine, manoeuvre" -> the model's range it left (validity flags)
     start = np.zeros(2 * len(vehicle.units))
     for engine in engines:
         results = {
@@ -268,6 +297,15 @@ def lateral_study(
             for name, r in results.items()
             if r.status.value != "completed"
         ]
+        outside.update(
+            {
+                f"{engine.name}, {name}": "; ".join(r.validity.problems())
+                for name, r in results.items()
+                if r.status.value == "completed"
+                and r.validity is not None
+                and r.validity.within_range is False
+            }
+        )
 
     frequencies = (
         np.linspace(0.1, 1.0, 91) if frequencies_hz is None else np.asarray(frequencies_hz, dtype=float)
@@ -310,7 +348,7 @@ def lateral_study(
     }
     for source, by in signals.items():
         try:
-            damping = yaw_damping(by["pulse"], names, threshold) if "pulse" in by else None
+            damping = yaw_damping(by["pulse"], names, threshold, direction) if "pulse" in by else None
         except ValueError as reason:  # e.g. no peak above the threshold
             damping = None
             notes.append(f"{source}: no yaw damping: {reason}")
@@ -321,11 +359,27 @@ def lateral_study(
         document["rearward_amplification"][source] = acceleration
         document["rearward_amplification_yaw_rate"][source] = yaw
         lane_signals = by.get("lane_change")
-        document["offtracking_m"][source] = (
-            None if lane_signals is None else offtracking(lane_signals, steered, lane_end)
-        )
+        value = None if lane_signals is None else offtracking(lane_signals, steered, lane_end)
+        if value is not None and value < -UNFINISHED_OFFTRACKING_M:
+            notes.append(
+                f"{source}: no offtracking: the last axle stayed {-value:.3g} m short of the steered axle's "
+                "final lateral position for the whole run"
+            )
+            value = None
+        document["offtracking_m"][source] = None if value is None else max(value, 0.0)
+    notes += [f"{run}: outside the model's range ({why})" for run, why in outside.items()]
+    document["outside_range"] = outside
+    for source, by in signals.items():
+        if "pulse" in by:  # pbs-assess accepts a pulse run with 0.19-0.21 g at the steer axle
+            peak = float(np.max(np.abs(by["pulse"].axle_lateral_acceleration[:, steered]))) / G
+            scale = manoeuvres.pulse_peak_mps2 / (0.2 * G)
+            if not 0.19 * scale <= peak <= 0.21 * scale:
+                notes.append(
+                    f"{source}: the pulse gave {peak:.3f} g at the steered axle, outside pbs-assess's "
+                    f"{0.19 * scale:.3g}-{0.21 * scale:.3g} g"
+                )
     document["agreement"] = engine_agreement(document, [name for name in signals if name != "linear"])
-    document["pbs"] = pbs_levels(document, speed_mps)
+    document["pbs"] = pbs_levels(document, speed_mps, standard=manoeuvres == Manoeuvres(), outside=outside)
     arrays = {}
     for source, by in signals.items():
         if "pulse" in by:
@@ -361,9 +415,11 @@ def engine_agreement(document: dict, engines: list[str]) -> dict:
     return out
 
 
-def pbs_levels(document: dict, speed_mps: float) -> dict:
+def pbs_levels(document: dict, speed_mps: float, *, standard: bool = True, outside=None) -> dict:
     """What the PBS levels say of each measure at this speed, from the first engine that measured
-    it (else the linear model); ``passes`` / ``level`` None where nothing measured it."""
+    it (else the linear model); ``passes`` / ``level`` None where nothing measured it, or where the
+    manoeuvres are not the rules' (``standard`` False: scaled amplitudes). ``outside``: runs that
+    left the model's range ("engine, manoeuvre" -> why), said in the notes of what they decide."""
 
     def first(values: dict):
         """(source, value): the first engine's figure, else the linear model's, else (None, None)."""
@@ -377,21 +433,29 @@ def pbs_levels(document: dict, speed_mps: float) -> dict:
     speed_note = "the rule's speed is 100 km/h" + (
         "" if math.isclose(speed_mps, 100 / 3.6, abs_tol=0.05) else f"; this is {3.6 * speed_mps:.1f} km/h"
     )
+    if not standard:
+        speed_note += "; not judged: the manoeuvres are not the rules' (scaled amplitudes)"
+
+    def range_note(source, manoeuvre):
+        why = (outside or {}).get(f"{source}, {manoeuvre}")
+        return f"; from a run outside the model's range ({why})" if why else ""
+
     return {
         "from": damping_from,
         "yaw_damping": {
             "from": damping_from,
             "value": damping,
             "limit": PBS_YAW_DAMPING_MIN,
-            "passes": None if damping is None else damping >= PBS_YAW_DAMPING_MIN,
-            "note": speed_note,
+            "passes": None if damping is None or not standard else damping >= PBS_YAW_DAMPING_MIN,
+            "note": speed_note + range_note(damping_from, "pulse"),
         },
         "offtracking": {
             "from": off_from,
             "value_m": off,
-            "level": None if off is None else offtracking_level(off),
+            "level": None if off is None or not standard else offtracking_level(off),
             "limits_m": list(PBS_OFFTRACKING_LEVELS_M),
             "note": speed_note
+            + range_note(off_from, "lane_change")
             + "; the lane change here follows its path exactly (the linear model inverted), not the "
             "rule's driver model, so the level is indicative",
         },

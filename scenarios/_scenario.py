@@ -54,6 +54,10 @@ range of the V_c that ``[simulate] speeds_relative_to_critical_mps`` are relativ
 LATERAL_ENGINES = ("native", "exudyn", "mujoco")
 """The engines with a steer input, which a ``[lateral]`` study may name (all by default)."""
 
+LATERAL_MAX_SPEED_MPS = 1000.0
+"""The highest speed [m/s] of a lateral analysis (3600 km/h: far beyond any road vehicle; the
+linear model is finite there, the engines run)."""
+
 LATERAL_SPEEDS_MPS = (88 / 3.6, 100 / 3.6)
 """The standards' own speeds [m/s], the ``[lateral]`` default: 88 km/h (rearward amplification)
 and 100 km/h (yaw damping, high-speed transient offtracking)."""
@@ -475,8 +479,12 @@ def _read_study(name: str, reader: TableReader) -> tuple[dict[str, Any], bool]:
         speeds = _list_or_range(reader, "speeds_mps", "speed_range", above=0.0, required=False)
         study["speeds_mps"] = speeds or list(LATERAL_SPEEDS_MPS)
         for k, speed in enumerate(study["speeds_mps"]):
-            if speed > 100.0:
-                reader.report(f"speeds_mps[{k}]", speed, "must be at most 100 m/s (360 km/h)")
+            if speed > LATERAL_MAX_SPEED_MPS:
+                reader.report(
+                    f"speeds_mps[{k}]",
+                    speed,
+                    f"must be at most {LATERAL_MAX_SPEED_MPS:g} m/s (far beyond any road vehicle)",
+                )
         scale = reader.number("amplitude_scale", optional=True, above=0.0, why="it scales the manoeuvres")
         if scale is not None and scale > 2.0:
             reader.report("amplitude_scale", scale, "must be at most 2 (0.3 g at the steered axle)")

@@ -169,6 +169,14 @@ def _read_unit(table: TableReader, index: int, count: int) -> Unit | None:
         if not axle_tables:
             table.report("axles", [], "every unit needs at least one axle")
         axles = [_read_axle(a) if a else None for a in axle_tables]
+        marks = [a.raw("steered") for a in axle_tables if a and a.has("steered")]
+        if towing and marks and not any(mark is True for mark in marks):
+            table.report(
+                "axles",
+                [a.raw("steered") if a and a.has("steered") else None for a in axle_tables],
+                "steered = false on every axle that says it: at least one axle must be steered "
+                "(without the key on any axle, the first one is)",
+            )
         if not towing:
             for a in axle_tables:
                 if a and a.raw("steered") is True:

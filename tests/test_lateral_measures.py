@@ -47,6 +47,21 @@ def test_peak_ratio_damping_reads_a_damped_oscillation_exactly(zeta, duration):
     assert measured.damping_ratio == pytest.approx(zeta, rel=1e-6)
 
 
+def test_a_small_swing_to_the_other_side_first_is_not_the_first_peak():
+    # pbs-assess (YawD_solve.m) counts from the first peak whose *signed* value reaches the
+    # threshold: a swing against the pulse before the main response (here 1.1 x the threshold)
+    # is not A_1. Counted by |value| it would be, with a 5 % cut of a tiny peak (0.183, not 0.2).
+    zeta, w, threshold = 0.2, 2 * np.pi * 0.4, 0.05
+    t = np.arange(0.0, 20.0, 0.01)
+    main = np.exp(-zeta * w * (t - 0.5)) * np.sin(w * math.sqrt(1 - zeta**2) * (t - 0.5))
+    x = np.where(t < 0.5, -1.1 * threshold * np.sin(np.pi * t / 0.5), main)
+    measured = peak_ratio_damping(t, x, threshold=threshold)
+    assert measured.peaks[0][1] > 0.5  # the main response's first peak
+    assert measured.damping_ratio == pytest.approx(zeta, rel=1e-6)  # parabola refinement, as above
+    mirrored = peak_ratio_damping(t, -x, threshold=threshold, direction=-1.0)
+    assert mirrored.damping_ratio == measured.damping_ratio
+
+
 @pytest.mark.parametrize("stem", ["tractor_semitrailer", "a_double", "nordic_a_double"])
 def test_the_steer_gain_is_the_independent_models(stem):
     path = bundled_vehicle(stem)
@@ -57,6 +72,27 @@ def test_the_steer_gain_is_the_independent_models(stem):
     independent = im.state_derivative(units, 24.0, np.zeros(n, dtype=complex), 1e-30j).imag / 1e-30
     # both exact to rounding; the terms of E are sums of ~10 products of 1e5-size numbers: 1e-10
     np.testing.assert_allclose(model.e, independent, rtol=1e-10, atol=1e-10 * np.max(np.abs(independent)))
+
+
+@pytest.mark.parametrize("stem", ["a_double", "nordic_a_double"])
+def test_the_linear_lateral_accelerations_are_the_independent_models(stem):
+    # a_y of every mass centre is linear in (y, delta) near straight-ahead motion: the rows C, D
+    # against the independent Newton-Euler solution's, by complex steps (exact to rounding)
+    path = bundled_vehicle(stem)
+    model = SteerModel(load_vehicle(path), 25.0)
+    units = im.read_units(path)
+    n = 2 * len(units)
+    h = 1e-30
+
+    def accelerations(y, steer):
+        return im.mass_centre_lateral_accelerations(units, 25.0, y, steer).imag / h
+
+    rows = np.array([accelerations(1j * h * e, 0.0) for e in np.eye(n)]).T
+    steer_column = accelerations(np.zeros(n, dtype=complex), 1j * h)
+    c, d = model.cm_acceleration
+    # the terms are ~1e2-1e5 (C), sums of products of 1e5 N loads over 1e4 kg masses: 1e-9
+    np.testing.assert_allclose(c[:, :n], rows, rtol=1e-9, atol=1e-9 * np.max(np.abs(rows)))
+    np.testing.assert_allclose(d, steer_column, rtol=1e-9, atol=1e-9 * np.max(np.abs(steer_column)))
 
 
 def test_a_steered_native_run_is_the_independent_models():
@@ -139,6 +175,10 @@ def test_the_engines_agree_on_the_measures():
     document = lateral_study(vehicle, 27.78, engines=engines).document
     for key, value in document["agreement"].items():
         assert value is not None and value <= 1e-3, key
+    # and the PBS vehicle passes the rule's yaw damping (peak ratio, every engine) at 100 km/h
+    for engine in ("native", "exudyn", "mujoco"):
+        assert document["yaw_damping"][engine]["damping_ratio"] >= 0.15
+    assert document["pbs"]["yaw_damping"]["passes"] is True
     assert document["yaw_damping"]["mujoco"]["damping_ratio"] == pytest.approx(
         document["yaw_damping"]["native"]["damping_ratio"], rel=1e-6
     )
@@ -208,6 +248,13 @@ def test_the_steered_key_is_checked_and_defaults_to_the_first_axle():
         load_vehicle_text(STEERED_TRAILER.replace("STEER0", "1").replace("STEER1", "true"), source="t.toml")
     text = str(error.value)
     assert "t.toml: units[0].axles[1].steered: 1: must be a boolean (true or false), not an integer" in text
+    with pytest.raises(InputFileError) as error:  # a file that steers nothing: refused, not defaulted
+        load_vehicle_text(
+            STEERED_TRAILER.replace("STEER0", "false").replace("STEER1", "false"), source="t.toml"
+        )
+    assert "t.toml: units[0].axles: [None, false]: steered = false on every axle that says it" in str(
+        error.value
+    )
     assert (
         "t.toml: units[1].axles[0].steered: true: only the towing unit's (units[0]) axles are steered" in text
     )

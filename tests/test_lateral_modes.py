@@ -108,7 +108,7 @@ def test_the_lateral_command_prints_the_modes_and_its_json_the_documented_keys()
     assert done.returncode == 0, done.stderr
     document = json.loads(done.stdout)
     assert {"vehicle", "speed_mps", "modes", "damping_ratio_min", "zero_damping_speed_mps"} <= set(document)
-    expected = vehicle_modal_analysis(load_vehicle(file), 22.22)
+    expected = vehicle_modal_analysis(load_vehicle(file), 22.22, speed_range_mps=(1.0, 150.0))  # the default
     assert document["damping_ratio_min"] == expected.damping_ratio_min
     assert document["zero_damping_speed_mps"] == expected.zero_damping_speed_mps
     first = document["modes"][0]
