@@ -363,10 +363,10 @@ def test_a_lateral_batch_keeps_a_timed_out_run_and_its_verdict_fails(tmp_path):
     assert "bad.toml: lateral.engines: " in refused.stderr and "engines with a steer input" in refused.stderr
 
 
-def test_a_duration_that_is_not_a_whole_number_of_samples_in_floating_point_runs():
-    # 31.5321 s is 3153.21 samples of 10 ms; 31.532099999999996 counted 3153 samples whose last,
-    # 31.53 s, rounded past the duration: solve_ivp refused the time span (a lateral run at 1 m/s)
+def test_a_duration_whose_last_sample_rounds_past_it_runs():
+    # 10.04 s is 1004 samples of 10 ms, but 0.01 * 1004 = 10.040000000000001 > 10.04: the last
+    # sample time lay past the duration and solve_ivp refused the time span (a lateral run's
+    # lane change at 1 m/s, 2.5 + length / V + 6 s, was the first to hit it)
     vehicle = load_vehicle(bundled_vehicle("tractor_semitrailer"))
-    duration = 31.532099999999996
-    result = make_engine("native", vehicle).run(22.0, np.zeros(4), duration, motion=True, outputs=False)
-    assert result.status.value == "completed" and result.t[-1] <= duration
+    result = make_engine("native", vehicle).run(22.0, np.zeros(4), 10.04, motion=True, outputs=False)
+    assert result.status.value == "completed" and result.t[-1] == 10.04 and len(result.t) == 1005
