@@ -16,7 +16,7 @@ import numpy as np
 from combistab.scenarios import loading_text
 
 from ._markdown import _table
-from ._plots import ENGINE_COLOURS, _figure, _save
+from ._plots import ENGINE_COLOURS, ONSET_MARKERS, _figure, _save
 
 LINEAR_COLOUR = "black"
 MAX_PATH_PANELS = 6
@@ -76,7 +76,8 @@ def damping_over_speed(results, path: Path) -> Path | None:
                 ax.plot(
                     [s for _, s in shown],
                     [v for v, _ in shown],
-                    "x",
+                    ONSET_MARKERS.get(engine, "x"),  # shapes that stay visible on top of each other
+                    markersize=9,
                     color=ENGINE_COLOURS.get(engine, "tab:red"),
                     label=f"peak ratio, {engine}" + suffix,
                 )
@@ -124,12 +125,27 @@ def rearward_amplification(results, path: Path) -> Path | None:
         ax.plot([frequency], [ra["linear"]], "o", mfc="none", color=colour)
         for engine in _sources(run):
             if ra.get(engine) is not None:
-                ax.plot([frequency], [ra[engine]], "x", color=ENGINE_COLOURS.get(engine, "tab:red"))
+                marker = ONSET_MARKERS.get(engine, "x")
+                ax.plot(
+                    [frequency],
+                    [ra[engine]],
+                    marker,
+                    markersize=9,
+                    color=ENGINE_COLOURS.get(engine, "tab:red"),
+                )
     ax.plot(
         [], [], "o", mfc="none", color=LINEAR_COLOUR, label="single sine, linear model (transient peak ratio)"
     )
     for engine in _sources(runs[0]):
-        ax.plot([], [], "x", color=ENGINE_COLOURS.get(engine, "tab:red"), label=f"single sine, {engine}")
+        marker = ONSET_MARKERS.get(engine, "x")
+        ax.plot(
+            [],
+            [],
+            marker,
+            markersize=9,
+            color=ENGINE_COLOURS.get(engine, "tab:red"),
+            label=f"single sine, {engine}",
+        )
     ax.set(
         xlabel="steer frequency [Hz]",
         ylabel="rearmost unit / steered axle lateral acceleration",
