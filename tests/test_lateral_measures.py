@@ -370,3 +370,26 @@ def test_a_duration_whose_last_sample_rounds_past_it_runs():
     vehicle = load_vehicle(bundled_vehicle("tractor_semitrailer"))
     result = make_engine("native", vehicle).run(22.0, np.zeros(4), 10.04, motion=True, outputs=False)
     assert result.status.value == "completed" and result.t[-1] == 10.04 and len(result.t) == 1005
+
+
+def test_figures_from_outside_the_models_range_and_scaled_manoeuvres_are_not_passed_off():
+    # the paper's A-double at 80 km/h saturates its tyres in the standard single sine (K tan alpha
+    # 2.5): the figures stand, but the notes and the PBS note say where they come from
+    vehicle = load_vehicle(bundled_vehicle("a_double"))
+    document = lateral_study(vehicle, 22.0, engines=[make_engine("native", vehicle)]).document
+    assert "native, single_sine" in document["outside_range"]
+    assert any("native, single_sine: outside the model's range (tyre slip" in n for n in document["notes"])
+    assert "from a run outside the model's range" in document["pbs"]["offtracking"]["note"]
+    # scaled manoeuvres are not the rules': no PBS judgement, though every figure is there
+    pbs = lateral_study(vehicle, 22.0, manoeuvres=Manoeuvres().scaled(0.3)).document["pbs"]
+    assert pbs["yaw_damping"]["passes"] is None and pbs["offtracking"]["level"] is None
+    assert "not judged: the manoeuvres are not the rules'" in pbs["yaw_damping"]["note"]
+
+
+def test_a_lane_change_the_last_axle_has_not_finished_gives_no_offtracking():
+    # at 1 m/s the last axle is still 0.34 m short of the final position when the run ends: no
+    # figure, rather than a negative overshoot judged as level 1
+    vehicle = load_vehicle(bundled_vehicle("nordic_a_double"))
+    document = lateral_study(vehicle, 1.0).document
+    assert document["offtracking_m"]["linear"] is None and document["pbs"]["offtracking"]["level"] is None
+    assert any("no offtracking: the last axle stayed" in note for note in document["notes"])
