@@ -26,6 +26,7 @@ from ._lateral_modes import ModalAnalysis as ModalAnalysis
 from ._lateral_modes import lateral_modes as lateral_modes
 from ._lateral_modes import least_damping_ratios as least_damping_ratios
 from ._lateral_modes import vehicle_modal_analysis as vehicle_modal_analysis
+from ._lateral_modes import yaw_rate_rows as yaw_rate_rows
 from ._lateral_signals import PBS_YAW_RATE_THRESHOLD_RAD_S as PBS_YAW_RATE_THRESHOLD_RAD_S
 from ._lateral_signals import PeakRatioDamping as PeakRatioDamping
 from ._lateral_signals import half_cycle_peaks as half_cycle_peaks

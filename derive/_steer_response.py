@@ -32,6 +32,7 @@ from combistab.scenarios import SteerInput
 from scipy.linalg import expm
 
 from ._derivation import Derivation, derive, vehicle_parameter_vector
+from ._lateral_modes import yaw_rate_rows
 
 COMPLEX_STEP = 1e-30
 """Imaginary step in delta for E = Im f(0; delta = i h) / h: no difference is taken, so any h
@@ -95,11 +96,9 @@ class SteerModel:
         n_units, n = self.n_units, 2 * self.n_units
         joints = n_units - 1
         v_row, r_row = joints, joints + 1
-        yaw = np.zeros((n_units, n))
+        yaw = yaw_rate_rows(n_units)
         heading = np.zeros((n_units, n + 2))  # psi_i = psi_0 + phi_1 + ... + phi_i
         for i in range(n_units):
-            yaw[i, r_row] = 1.0
-            yaw[i, joints + 2 : joints + 2 + i] = 1.0
             heading[i, n] = 1.0
             heading[i, :i] = 1.0
         cm_points, axle_points = [], []  # per point: (row of a over y', row of Y over z)
@@ -159,14 +158,16 @@ class SteerModel:
         transition, forcing = step[:size, :size], step[:size, size:]
         z = np.zeros((n_steps + 1, size))
         angles = np.zeros(n_steps + 1)
-        knots = 0 if steer is None else len(steer.angles_rad) - 1
+        # each interval's cubic c0 + c1 s + c2 s^2 + c3 s^3 (s = tau / h) as delta and its first
+        # three derivatives at its start
+        derivatives = (
+            np.zeros((0, 4))
+            if steer is None
+            else steer.cubic_coefficients() * np.array([1.0, 1 / h, 2 / h**2, 6 / h**3])
+        )
         for k in range(n_steps):
-            if k < knots:
-                a0, a1 = steer.angles_rad[k], steer.angles_rad[k + 1]
-                m0, m1 = steer.rates_rad_per_s[k], steer.rates_rad_per_s[k + 1]
-                c2 = (3 * (a1 - a0) / h - 2 * m0 - m1) / h
-                c3 = (2 * (a0 - a1) / h + m0 + m1) / h**2
-                z[k + 1] = transition @ z[k] + forcing @ np.array([a0, m0, 2 * c2, 6 * c3])
+            if k < len(derivatives):
+                z[k + 1] = transition @ z[k] + forcing @ derivatives[k]
             else:
                 z[k + 1] = transition @ z[k]
         t = h * np.arange(n_steps + 1)

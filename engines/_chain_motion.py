@@ -18,6 +18,7 @@ a(P) . e_y^i.
 from __future__ import annotations
 
 import numpy as np
+from combistab.derive import yaw_rate_rows
 
 from ._engine import Motion
 
@@ -32,12 +33,12 @@ def chain_motion(vehicle, speed: float, states, rates, unit0_pose, steer_angles)
     n_units, n_t = len(vehicle.units), len(states)
     joints = n_units - 1
     v, r = states[:, joints], states[:, joints + 1]
-    v_rate, r_rate = rates[:, joints], rates[:, joints + 1]
+    v_rate = rates[:, joints]
     psi0 = np.asarray(unit0_pose, dtype=float)[:, 0]
     articulation = np.cumsum(np.column_stack([np.zeros(n_t), states[:, :joints]]), axis=1)  # Phi_i
     headings = psi0[:, None] + articulation  # (n_t, N)
-    omega = r[:, None] + np.cumsum(np.column_stack([np.zeros(n_t), states[:, joints + 2 :]]), axis=1)
-    omega_rate = r_rate[:, None] + np.cumsum(np.column_stack([np.zeros(n_t), rates[:, joints + 2 :]]), axis=1)
+    yaw = yaw_rate_rows(n_units)  # omega_i = r + dphi_1 + ... + dphi_i, as rows over y
+    omega, omega_rate = states @ yaw.T, rates @ yaw.T
     ex = np.stack([np.cos(headings), np.sin(headings)], axis=-1)  # (n_t, N, 2)
     ey = np.stack([-np.sin(headings), np.cos(headings)], axis=-1)
 

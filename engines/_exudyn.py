@@ -227,12 +227,7 @@ class _SteerCubic:
         holding the step's end time t (where GeneralizedAlpha evaluates the forces: measured),
         zero outside [0, duration]; call it at t = 0 too, for the initial accelerations."""
         h, n, duration = steer.step_s, len(steer.angles_rad), steer.duration_s
-        a0, a1 = steer.angles_rad[:-1], steer.angles_rad[1:]
-        m0, m1 = h * steer.rates_rad_per_s[:-1], h * steer.rates_rad_per_s[1:]
-        # The table's cubic (2 s^3 - 3 s^2 + 1) a0 + (s^3 - 2 s^2 + s) m0 + ... in powers of s.
-        coefficients = np.column_stack(
-            [a0, m0, -3 * a0 - 2 * m0 + 3 * a1 - m1, 2 * a0 + m0 - 2 * a1 + m1]
-        ).tolist()
+        coefficients = steer.cubic_coefficients().tolist()
         named, floor, straight = self.c, math.floor, [0.0] * 4
         self.h.SetValue(h)
         self._interval = None

@@ -313,7 +313,7 @@ class NativeEngine(Engine):
         rates = np.array([full.rhs(y, speed, q) for y, q in zip(states, p, strict=True)]).reshape(
             states.shape
         )
-        angles = np.zeros(len(times)) if steer is None else np.asarray(steer.angle(times), dtype=float)
+        angles = self._steer_angles[: len(states)]  # delta at the samples, kept by the run
         return chain_motion(self.vehicle, speed, states, rates, self._pose_of_unit0[: len(states)], angles)
 
     @staticmethod

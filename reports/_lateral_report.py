@@ -23,9 +23,21 @@ MAX_PATH_PANELS = 6
 """Lane-change panels drawn at most (the speeds nearest 100 km/h first); the table has every speed."""
 
 
-def _completed(results):
-    """Lateral runs with a document (completed, or with some engine's run not completed)."""
+def lateral_runs(results):
+    """Lateral runs with a document (completed, or with some engine's run not completed), in the
+    batch's order."""
     return [r for r in results.of("lateral") if r.document.get("yaw_damping")]
+
+
+def nearest_rule_speed(runs, count: int):
+    """The ``count`` runs nearest the rules' 100 km/h, in speed order (what fits a figure)."""
+    runs = sorted(runs, key=lambda r: abs(r.document["speed_mps"] - 100 / 3.6))[:count]
+    return sorted(runs, key=lambda r: r.document["speed_mps"])
+
+
+def speed_words(run) -> str:
+    """A lateral run's speed in words: "100 km/h"."""
+    return f"{3.6 * run.document['speed_mps']:.0f} km/h"
 
 
 def _loading_words(run, sweep) -> str:
@@ -47,7 +59,7 @@ def _by_loading(runs):
 
 def damping_over_speed(results, path: Path) -> Path | None:
     """Damping ratio over speed: predicted (curve, linear peak ratio) and measured (engines)."""
-    runs = _completed(results)
+    runs = lateral_runs(results)
     if not runs:
         return None
     plt, figure, axes = _figure(size=(8.0, 5.0))
@@ -102,7 +114,7 @@ def damping_over_speed(results, path: Path) -> Path | None:
 
 def rearward_amplification(results, path: Path) -> Path | None:
     """Rearward amplification: linear gain ratio over frequency, single-sine peak ratios as points."""
-    runs = _completed(results)
+    runs = lateral_runs(results)
     if not runs:
         return None
     plt, figure, axes = _figure(size=(8.0, 5.0))
@@ -110,7 +122,7 @@ def rearward_amplification(results, path: Path) -> Path | None:
     colours = plt.get_cmap("viridis")(np.linspace(0.0, 0.9, len(runs)))
     for run, colour in zip(runs, colours, strict=True):
         document = run.document
-        speed = f"{3.6 * document['speed_mps']:.0f} km/h"
+        speed = speed_words(run)
         label = _loading_words(run, results.sweep)
         speed += f", {label}" if label else ""
         response = document["frequency_response"]
@@ -158,11 +170,10 @@ def rearward_amplification(results, path: Path) -> Path | None:
 
 def lane_change_paths(results, path: Path) -> Path | None:
     """The lane change: the steered and the last axle's lateral position over time, per speed."""
-    runs = _completed(results)
+    runs = lateral_runs(results)
     if not runs:
         return None
-    runs = sorted(runs, key=lambda r: abs(r.document["speed_mps"] - 100 / 3.6))[:MAX_PATH_PANELS]
-    runs = sorted(runs, key=lambda r: r.document["speed_mps"])
+    runs = nearest_rule_speed(runs, MAX_PATH_PANELS)
     columns = min(3, len(runs))
     rows = (len(runs) + columns - 1) // columns
     plt, figure, axes = _figure(rows, columns, size=(4.2 * columns, 3.4 * rows))
@@ -205,7 +216,7 @@ def _value(value, spec=".3f") -> str:
 
 def lateral_markdown(results) -> list[str]:
     """The report's lateral section (empty without lateral runs)."""
-    runs = _completed(results)
+    runs = lateral_runs(results)
     if not runs:
         return []
     engines = _sources(runs[0])

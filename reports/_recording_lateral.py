@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from combistab.scenarios import loading_path_segment, loading_text
 
-from ._lateral_report import lateral_markdown
+from ._lateral_report import lateral_markdown, lateral_runs, nearest_rule_speed, speed_words
 from ._recording_cases import entity_path
 from ._recording_colours import engine_rgb
 
@@ -23,27 +23,21 @@ MAX_SPEEDS_SHOWN = 4
 
 
 def _runs(results):
-    runs = [r for r in results.of("lateral") if r.document.get("yaw_damping")]
-    return sorted(runs, key=lambda r: r.document["speed_mps"])
-
-
-def _speed(run) -> str:
-    return f"{3.6 * run.document['speed_mps']:.0f} km/h"
+    return sorted(lateral_runs(results), key=lambda r: r.document["speed_mps"])
 
 
 def _case(results, run) -> tuple[str, str]:
     """(path segment, title) of a lateral run: its speed, after its loading in a sweep."""
     if run.loading is None:
-        return _speed(run), _speed(run)
+        return speed_words(run), speed_words(run)
     return (
-        f"{loading_path_segment(run, results.sweep)}, {_speed(run)}",
-        f"{loading_text(run, results.sweep)}, {_speed(run)}",
+        f"{loading_path_segment(run, results.sweep)}, {speed_words(run)}",
+        f"{loading_text(run, results.sweep)}, {speed_words(run)}",
     )
 
 
 def _shown(results):
-    runs = sorted(_runs(results), key=lambda r: abs(r.document["speed_mps"] - 100 / 3.6))[:MAX_SPEEDS_SHOWN]
-    return sorted(runs, key=lambda r: r.document["speed_mps"])
+    return nearest_rule_speed(lateral_runs(results), MAX_SPEEDS_SHOWN)
 
 
 def _colour(source: str):

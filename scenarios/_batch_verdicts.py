@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 from combistab.engines import Validity
 
+from ._lateral_figures import LATERAL_FIGURES
 from ._run_store import damaged_runs, read_stored_run
 from ._sweep_labels import SweepLabel, loading_text, speed_text
 from ._verdicts import (
@@ -512,15 +513,6 @@ def _engine_verdicts(batch: _Batch) -> list[Verdict]:
     return verdicts
 
 
-LATERAL_MEASURES = (
-    ("yaw damping (peak ratio)", "", lambda d, e: (d["yaw_damping"].get(e) or {}).get("damping_ratio")),
-    ("rearward amplification", "", lambda d, e: d["rearward_amplification"].get(e)),
-    ("rearward amplification (yaw rate)", "", lambda d, e: d["rearward_amplification_yaw_rate"].get(e)),
-    ("offtracking", "m", lambda d, e: d["offtracking_m"].get(e)),
-)
-"""(name, unit, (document, engine) -> the engine's figure) of each measure a lateral run compares."""
-
-
 def _lateral_verdicts(batch: _Batch) -> list[Verdict]:
     """Each engine's lateral measures vs native's (else the first engine's), per lateral run."""
     verdicts = []
@@ -533,7 +525,7 @@ def _lateral_verdicts(batch: _Batch) -> list[Verdict]:
         for engine in engines:
             if engine == reference:
                 continue
-            for name, unit, figure in LATERAL_MEASURES:
+            for _, name, unit, figure in LATERAL_FIGURES:
                 make = batch.verdict(
                     record,
                     speed_text(record),

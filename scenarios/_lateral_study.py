@@ -37,8 +37,10 @@ from combistab.derive import (
     peak_ratio,
     peak_ratio_damping,
     vehicle_modal_analysis,
+    yaw_rate_rows,
 )
 
+from ._lateral_figures import LATERAL_FIGURES
 from ._static_loads import STANDARD_GRAVITY_M_PER_S2
 from ._steer_input import SteerInput
 
@@ -116,9 +118,7 @@ def run_signals(vehicle, result) -> Signals:
     n_units = len(vehicle.units)
     joints = n_units - 1
     x = result.x
-    rates = x[:, joints + 1 : joints + 2] + np.cumsum(
-        np.column_stack([np.zeros(len(x)), x[:, joints + 2 :]]), axis=1
-    )
+    rates = x @ yaw_rate_rows(n_units).T
     poses = result.motion.poses
     positions = []
     for i, unit in enumerate(vehicle.units):
@@ -260,9 +260,10 @@ def lateral_study(
         notes.append(f"no offtracking: {reason}")
     lane_end = 1.0 / manoeuvres.lane_change_frequency_hz
     step = manoeuvres.sample_step_s
-    # pbs-assess's 0.25 deg/s belongs to its 0.2 g pulse: scaled with the pulse (the response is
-    # nearly linear in it), so that a smaller pulse is read the same way
-    threshold = PBS_YAW_RATE_THRESHOLD_RAD_S * manoeuvres.pulse_peak_mps2 / (0.2 * G)
+    # pbs-assess's 0.25 deg/s and its 0.19-0.21 g belong to its 0.2 g pulse: scaled with the pulse
+    # (the response is nearly linear in it), so that a smaller pulse is read the same way
+    pulse_scale = manoeuvres.pulse_peak_mps2 / (0.2 * G)
+    threshold = PBS_YAW_RATE_THRESHOLD_RAD_S * pulse_scale
     direction = 1.0 if np.max(pulse.angles_rad) >= -np.min(pulse.angles_rad) else -1.0  # the pulse's side
     plan = [("pulse", pulse, manoeuvres.pulse_record_s), ("single_sine", sine, manoeuvres.sine_record_s)]
     if lane is not None:
@@ -372,11 +373,10 @@ def lateral_study(
     for source, by in signals.items():
         if "pulse" in by:  # pbs-assess accepts a pulse run with 0.19-0.21 g at the steer axle
             peak = float(np.max(np.abs(by["pulse"].axle_lateral_acceleration[:, steered]))) / G
-            scale = manoeuvres.pulse_peak_mps2 / (0.2 * G)
-            if not 0.19 * scale <= peak <= 0.21 * scale:
+            if not 0.19 * pulse_scale <= peak <= 0.21 * pulse_scale:
                 notes.append(
                     f"{source}: the pulse gave {peak:.3f} g at the steered axle, outside pbs-assess's "
-                    f"{0.19 * scale:.3g}-{0.21 * scale:.3g} g"
+                    f"{0.19 * pulse_scale:.3g}-{0.21 * pulse_scale:.3g} g"
                 )
     document["agreement"] = engine_agreement(document, [name for name in signals if name != "linear"])
     document["pbs"] = pbs_levels(document, speed_mps, standard=manoeuvres == Manoeuvres(), outside=outside)
@@ -399,14 +399,8 @@ def lateral_study(
 def engine_agreement(document: dict, engines: list[str]) -> dict:
     """The largest relative difference between any two engines of each measured figure."""
     out = {}
-    figures = {
-        "yaw_damping": lambda name: (document["yaw_damping"][name] or {}).get("damping_ratio"),
-        "rearward_amplification": lambda name: document["rearward_amplification"][name],
-        "rearward_amplification_yaw_rate": lambda name: document["rearward_amplification_yaw_rate"][name],
-        "offtracking_m": lambda name: document["offtracking_m"][name],
-    }
-    for key, value in figures.items():
-        values = [v for v in (value(name) for name in engines) if v is not None]
+    for key, _, _, figure in LATERAL_FIGURES:
+        values = [v for v in (figure(document, name) for name in engines) if v is not None]
         if len(values) >= 2:
             scale = max(abs(v) for v in values)
             out[key] = (max(values) - min(values)) / scale if scale > 0 else 0.0

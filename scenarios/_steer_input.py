@@ -86,6 +86,15 @@ class SteerInput:
         angles[-1] = 0.0
         return cls.from_knots(f"single sine {amplitude_rad:g} rad, {1 / period:g} Hz", step_s, angles, rates)
 
+    def cubic_coefficients(self) -> np.ndarray:
+        """(n_knots - 1, 4): the power-basis coefficients c0..c3 [rad] of each interval's cubic,
+        delta(k h + s h) = c0 + c1 s + c2 s^2 + c3 s^3 for s in [0, 1] (the Hermite form of
+        :meth:`angle` expanded), for evaluators that step interval by interval."""
+        h = self.step_s
+        a0, a1 = self.angles_rad[:-1], self.angles_rad[1:]
+        m0, m1 = h * self.rates_rad_per_s[:-1], h * self.rates_rad_per_s[1:]
+        return np.column_stack([a0, m0, -3 * a0 - 2 * m0 + 3 * a1 - m1, 2 * a0 + m0 - 2 * a1 + m1])
+
     @property
     def duration_s(self) -> float:
         """Time [s] of the last knot; delta = 0 from there on."""
