@@ -50,6 +50,24 @@ def _sources(run) -> list[str]:
     return [name for name in run.document["yaw_damping"] if name != "linear"]
 
 
+def _damping(run, source: str):
+    """The peak-ratio damping of ``source`` in ``run`` (None where it has none)."""
+    return (run.document["yaw_damping"].get(source) or {}).get("damping_ratio")
+
+
+def _marker(source: str) -> dict:
+    """The plot style of a source's measured point: an open circle for the linear model, and one
+    shape per engine that stays visible where the engines agree to 1e-7 on top of each other."""
+    if source == "linear":
+        return {"marker": "o", "mfc": "none", "linestyle": "none", "color": LINEAR_COLOUR}
+    return {
+        "marker": ONSET_MARKERS.get(source, "x"),
+        "markersize": 9,
+        "linestyle": "none",
+        "color": ENGINE_COLOURS.get(source, "tab:red"),
+    }
+
+
 def _by_loading(runs):
     groups: dict[tuple, list] = {}
     for run in runs:
@@ -77,22 +95,12 @@ def damping_over_speed(results, path: Path) -> Path | None:
                 label="least eigenvalue damping (linear)" + suffix,
             )
         speeds = np.array([3.6 * r.document["speed_mps"] for r in group])
-        linear = [r.document["yaw_damping"]["linear"]["damping_ratio"] for r in group]
-        ax.plot(
-            speeds, linear, "o", mfc="none", color=LINEAR_COLOUR, label="peak ratio, linear model" + suffix
-        )
-        for engine in _sources(group[0]):
-            values = [(r.document["yaw_damping"].get(engine) or {}).get("damping_ratio") for r in group]
-            shown = [(v, s) for v, s in zip(values, speeds, strict=True) if v is not None]
+        for source in ["linear", *_sources(group[0])]:  # a source without a figure at a speed: no point
+            values = [_damping(r, source) for r in group]
+            shown = [(s, v) for s, v in zip(speeds, values, strict=True) if v is not None]
             if shown:
-                ax.plot(
-                    [s for _, s in shown],
-                    [v for v, _ in shown],
-                    ONSET_MARKERS.get(engine, "x"),  # shapes that stay visible on top of each other
-                    markersize=9,
-                    color=ENGINE_COLOURS.get(engine, "tab:red"),
-                    label=f"peak ratio, {engine}" + suffix,
-                )
+                name = "linear model" if source == "linear" else source
+                ax.plot(*zip(*shown, strict=True), **_marker(source), label=f"peak ratio, {name}" + suffix)
         zero = group[0].document.get("zero_damping_speed_mps")
         if zero is not None:
             zero_damping.append(zero)
@@ -134,30 +142,14 @@ def rearward_amplification(results, path: Path) -> Path | None:
         )
         ra = document["rearward_amplification"]
         frequency = ra["frequency_hz"]
-        ax.plot([frequency], [ra["linear"]], "o", mfc="none", color=colour)
-        for engine in _sources(run):
-            if ra.get(engine) is not None:
-                marker = ONSET_MARKERS.get(engine, "x")
-                ax.plot(
-                    [frequency],
-                    [ra[engine]],
-                    marker,
-                    markersize=9,
-                    color=ENGINE_COLOURS.get(engine, "tab:red"),
-                )
-    ax.plot(
-        [], [], "o", mfc="none", color=LINEAR_COLOUR, label="single sine, linear model (transient peak ratio)"
-    )
+        for source in ["linear", *_sources(run)]:
+            if ra.get(source) is not None:
+                # the linear point in the speed's colour, so that it names its curve
+                style = _marker(source) | ({"color": colour} if source == "linear" else {})
+                ax.plot([frequency], [ra[source]], **style)
+    ax.plot([], [], **_marker("linear"), label="single sine, linear model (transient peak ratio)")
     for engine in _sources(runs[0]):
-        marker = ONSET_MARKERS.get(engine, "x")
-        ax.plot(
-            [],
-            [],
-            marker,
-            markersize=9,
-            color=ENGINE_COLOURS.get(engine, "tab:red"),
-            label=f"single sine, {engine}",
-        )
+        ax.plot([], [], **_marker(engine), label=f"single sine, {engine}")
     ax.set(
         xlabel="steer frequency [Hz]",
         ylabel="rearmost unit / steered axle lateral acceleration",
@@ -214,6 +206,21 @@ def _value(value, spec=".3f") -> str:
     return "-" if value is None else format(value, spec)
 
 
+def _pbs_cell(judged: dict, key: str) -> str:
+    """A PBS judgement as a table cell, with the source it comes from: "pass (native)", "FAIL
+    (native)", "2 (native)", "none (native)" (no level met), "not judged" (scaled manoeuvres),
+    "-" (nothing measured it)."""
+    value = judged.get("value", judged.get("value_m"))
+    if value is None:
+        return "-"
+    if "not judged" in judged["note"]:
+        return "not judged"
+    verdict = judged[key]
+    if key == "passes":
+        return f"{'pass' if verdict else 'FAIL'} ({judged['from']})"
+    return f"{'none' if verdict is None else verdict} ({judged['from']})"
+
+
 def lateral_markdown(results) -> list[str]:
     """The report's lateral section (empty without lateral runs)."""
     runs = lateral_runs(results)
@@ -236,18 +243,13 @@ def lateral_markdown(results) -> list[str]:
     rows = []
     for run in runs:
         d = run.document
-        damping = d["yaw_damping"]
         row = [f"{3.6 * d['speed_mps']:.1f}", _loading_words(run, results.sweep) or "-"]
-        row += [_value(d["damping_ratio_min"]), _value(damping["linear"]["damping_ratio"])]
-        row += [_value((damping.get(e) or {}).get("damping_ratio")) for e in engines]
+        row += [_value(d["damping_ratio_min"])] + [_value(_damping(run, s)) for s in ["linear", *engines]]
         row += [_value(d["rearward_amplification"].get(s)) for s in ["linear", *engines]]
         row += [_value(d["offtracking_m"].get(s)) for s in ["linear", *engines]]
         agreement = [v for v in d["agreement"].values() if v is not None]
         row.append(f"{max(agreement):.1e}" if agreement else "-")
-        pbs = d["pbs"]
-        row.append(f"{'pass' if pbs['yaw_damping']['passes'] else 'FAIL'} ({pbs['from']})")
-        level = pbs["offtracking"]["level"]
-        row.append(f"{'none' if level is None else level} ({pbs['from']})")
+        row += [_pbs_cell(d["pbs"]["yaw_damping"], "passes"), _pbs_cell(d["pbs"]["offtracking"], "level")]
         rows.append(row)
     lines += _table(header, rows)
     zero = runs[0].document["zero_damping_speed_mps"]

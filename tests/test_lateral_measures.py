@@ -393,3 +393,20 @@ def test_a_lane_change_the_last_axle_has_not_finished_gives_no_offtracking():
     document = lateral_study(vehicle, 1.0).document
     assert document["offtracking_m"]["linear"] is None and document["pbs"]["offtracking"]["level"] is None
     assert any("no offtracking: the last axle stayed" in note for note in document["notes"])
+
+
+def test_a_lateral_report_shows_a_speed_without_figures_instead_of_failing(tmp_path):
+    # at 1 m/s the pulse never reaches the threshold and the lane change does not finish: null
+    # yaw damping and offtracking, also for the linear model; the report crashed on them
+    scenario = tmp_path / "slow.toml"
+    text = LATERAL_SCENARIO.replace("VEHICLE", str(bundled_vehicle("nordic_a_double"))).replace(
+        "BUDGET", "60"
+    )
+    scenario.write_text(text.replace('["native", "mujoco"]', '["native"]').replace("[22.0]", "[1.0, 27.78]"))
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "combistab.scenarios", "run", str(scenario), "--out", str(out)]
+    done = subprocess.run(command, capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout + done.stderr
+    rows = [line for line in (out / "report.md").read_text().splitlines() if line.startswith("| 3.6 |")]
+    assert rows == ["| 3.6 | - | - | - | - | 0.002 | 0.002 | - | - | - | - | - |"]
+    assert (out / "lateral_damping.png").is_file()
